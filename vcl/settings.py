@@ -61,6 +61,10 @@ class Settings(BaseSettings):
         Inbound websocket messages longer than this are refused.
     rate, burst
         Token bucket per connection: messages per second, and the burst allowed.
+    send_queue_bytes
+        Outbound bytes one connection may have queued. Past it, frames are dropped (the history
+        keeps every sample) and the connection's requests are not read until the client has
+        taken what is queued; other messages are never dropped.
     tick_budget
         Wall-clock seconds of simulation one session may use per tick at "as fast as
         possible"; bounds the CPU one user takes from the others.
@@ -85,6 +89,7 @@ class Settings(BaseSettings):
     max_message_bytes: int = Field(16 * 1024, ge=256)
     rate: float = Field(60.0, gt=0)
     burst: int = Field(120, ge=1)
+    send_queue_bytes: int = Field(512 * 1024, ge=16 * 1024)
     tick_budget: float = Field(0.02, gt=0)
     max_sessions: int = Field(300, ge=1)
     default_plant: str = "dc_motor"

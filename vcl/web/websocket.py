@@ -4,6 +4,11 @@ The connection reads messages, checks the size and rate limits, validates each w
 `vcl.protocol.parse_inbound` and hands it to its `Session`; every failure becomes an "error"
 message naming the field, and the session goes on. Outbound messages go through one queue and
 one writer task, so the pacing task never waits on a slow client.
+
+The queue is bounded in bytes (``settings.send_queue_bytes``): past the limit frames are dropped
+(the samples stay in the session's history) and the connection stops reading requests until the
+client has taken what is queued, so a client that asks and never reads holds at most the limit
+plus one answer, however long it goes on.
 """
 
 from __future__ import annotations
@@ -41,6 +46,16 @@ def _request_type(raw: str | bytes) -> str | None:
     return t if isinstance(t, str) and len(t) <= 64 else None
 
 
+def _size(text: str) -> int:
+    # orjson's JSON is ASCII unless a string holds other characters; isascii() costs nothing.
+    return len(text) if text.isascii() else len(text.encode("utf-8"))
+
+
+#: What `Connection.queued_frames` reports while the queue is over its byte limit: more than any
+#: frame count the session accepts, so it does not even build the frame.
+FULL = 1 << 30
+
+
 class Connection:
     """One websocket: limits, the outbound queue and its writer."""
 
@@ -48,22 +63,41 @@ class Connection:
         self.ws = ws
         self.settings = settings
         self.bucket = TokenBucket(settings.rate, settings.burst)
-        self.queue: asyncio.Queue[tuple[str, bool]] = asyncio.Queue()
+        self.queue: asyncio.Queue[tuple[str, bool, int]] = asyncio.Queue()
         self.frames = 0
+        self.queued_bytes = 0
+        self.dropped_frames = 0
+        self._room = asyncio.Event()
+        self._room.set()
         self.refused = 0
         self._last_refusal = -1e9
         self.closing = False
 
     # -- outbound ------------------------------------------------------------------------------
     def put(self, text: str, is_frame: bool = False) -> None:
+        """Queue ``text``; a frame is dropped when the queue holds its byte limit already."""
         if self.closing:
             return
+        size = _size(text)
+        limit = self.settings.send_queue_bytes
         if is_frame:
+            if self.queued_bytes + size > limit:
+                self.dropped_frames += 1
+                return
             self.frames += 1
-        self.queue.put_nowait((text, is_frame))
+        self.queued_bytes += size
+        if self.queued_bytes > limit:
+            self._room.clear()
+        self.queue.put_nowait((text, is_frame, size))
 
     def queued_frames(self) -> int:
+        if self.queued_bytes > self.settings.send_queue_bytes:
+            return FULL
         return self.frames
+
+    async def room(self) -> None:
+        """Wait until the queue is under its byte limit (or the writer has stopped)."""
+        await self._room.wait()
 
     def send(self, msg: dict) -> None:
         self.put(dumps(msg))
@@ -72,21 +106,29 @@ class Connection:
         self.send({"type": "error", "field": field, "message": message, "request": request})
 
     async def writer(self) -> None:
-        while True:
-            text, is_frame = await self.queue.get()
-            if is_frame:
-                self.frames -= 1
-            try:
-                if text == "":
-                    with contextlib.suppress(Exception):
-                        await self.ws.close(code=REPLACED, reason="session opened elsewhere")
-                    return
+        try:
+            while True:
+                text, is_frame, size = await self.queue.get()
                 try:
-                    await self.ws.send_text(text)
-                except Exception:
-                    return  # the client went away; the reader sees the disconnect
-            finally:
-                self.queue.task_done()
+                    if text == "":
+                        with contextlib.suppress(Exception):
+                            await self.ws.close(code=REPLACED, reason="session opened elsewhere")
+                        return
+                    try:
+                        await self.ws.send_text(text)
+                    except Exception:
+                        return  # the client went away; the reader sees the disconnect
+                finally:
+                    self.queue.task_done()
+                    if is_frame:
+                        self.frames -= 1
+                    self.queued_bytes -= size
+                    if self.queued_bytes <= self.settings.send_queue_bytes:
+                        self._room.set()
+        finally:
+            # Nothing more will be sent: the reader must not wait for room that never comes.
+            self.closing = True
+            self._room.set()
 
     async def flush(self, timeout: float = 1.0) -> None:
         """Wait until the writer has sent what is queued (bounded: the client may be gone)."""
@@ -178,6 +220,9 @@ async def websocket(
     try:
         session = await _handshake(conn, manager, catalog)
         while session is not None and not conn.closing:
+            await conn.room()  # a client that does not read its answers is not read either
+            if conn.closing:
+                break
             raw = await conn.receive()
             if raw is None:
                 break
