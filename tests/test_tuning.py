@@ -173,3 +173,97 @@ def test_table_3_1_on_the_theta_near_tau_plant_settles():
     from vcl.tuning.verdict import ramp_verdict
 
     assert ramp_verdict(3, 1.0, 10.0, 10.0, correlation(3, 1.0, 10.0, 10.0)).kind == "settled"
+
+
+# -- the printed scheme-1 rows, read literally (issue 12) ------------------------------------------
+def _printed_scheme1(r: float) -> tuple[float, float, float]:
+    """Table 3-1's scheme-1 rows as printed, by hand (K = tau = 1)."""
+    kc = 1.1616 * r**-0.6880 if r <= 1 else 0.8133 * r**-0.1894
+    return kc, 0.2892 * r**-1.7942, 1.2358 * r**-1.0495
+
+
+def _exact_phase_margin(r: float) -> float:
+    """Phase margin (degrees) of L = e^(-r s)(Kc s² + Ki1 s + Ki2)/(s²(s + 1)), the exact delay,
+    the gain crossover found on |L(jw)| = 1 by brentq (numpy and scipy only)."""
+    from scipy.optimize import brentq
+
+    kc, k1, k2 = _printed_scheme1(r)
+
+    def mag(w: float) -> float:
+        s = 1j * w
+        return abs((kc * s * s + k1 * s + k2) / (s * s * (s + 1)))
+
+    w = np.logspace(-3, 3, 20001)
+    m = np.array([mag(x) for x in w])
+    cross = np.nonzero(np.diff(np.sign(m - 1)))[0]
+    assert cross.size == 1  # one gain crossover: the phase margin decides stability
+    wc = brentq(lambda x: mag(x) - 1, w[cross[0]], w[cross[0] + 1], xtol=1e-14)
+    s = 1j * wc
+    phase = np.angle(kc * s * s + k1 * s + k2) - np.pi - np.arctan(wc) - r * wc
+    return float(np.degrees(phase) + 180.0)
+
+
+def test_printed_scheme1_rows_lose_the_loop_from_0_384():
+    """Where the literal rows go unstable: the exact phase margin crosses 0 at theta/tau = 0.3841,
+    and the roots of the exact quasi-polynomial cross the imaginary axis there."""
+    from scipy.optimize import brentq
+
+    from vcl.tuning.correlations import PRINTED_SCHEME1_UNSTABLE_FROM
+    from vcl.tuning.verdict import closed_loop_poles
+
+    critical = brentq(_exact_phase_margin, 0.3, 0.5, xtol=1e-6)
+    assert critical == pytest.approx(0.3841, abs=2e-4)
+    assert PRINTED_SCHEME1_UNSTABLE_FROM == pytest.approx(critical, abs=1e-3)
+    assert _exact_phase_margin(0.25) == pytest.approx(43.7, abs=0.1)  # stable there
+    for r in (0.1, 0.2, 0.3):
+        assert _exact_phase_margin(r) > 20
+    for r, sign in ((0.37, -1), (0.38, -1), (0.39, 1), (0.5, 1), (1.0, 1), (5.0, 1), (50.0, 1)):
+        kc, k1, k2 = _printed_scheme1(r)
+        values = {"Kc": kc, "Ki1": k1, "Ki2": k2}
+        s = _exact_root(1.0, 1.0, r, values, 1,
+                        _dominant(closed_loop_poles(1, 1.0, 1.0, r, values)))
+        assert np.sign(s.real) == sign, (r, s)
+
+
+def test_printed_scheme1_rows_ring_but_settle_on_experiment_10s_plant():
+    """theta/tau = 0.25: stable, the ramp followed, an ITAE 13.9 times the optimum (the ITAE of
+    both tunings from an independent method-of-steps simulation, not the lab's)."""
+    from tests._delay_loop import fopdt_pi2, itae, ramp_error
+    from vcl.tuning.verdict import ramp_verdict
+
+    K, tau, theta = 1.0, 10.0, 2.5
+    printed = correlation(1, K, tau, theta, printed=True)
+    assert (printed["Kc"], printed["Ki1"] * tau, printed["Ki2"] * tau**2) == pytest.approx(
+        _printed_scheme1(0.25), rel=1e-12)
+    t = np.linspace(0.0, 15 * tau, 30001)
+    e_printed = ramp_error(fopdt_pi2(K, tau, theta, **printed), t)
+    assert abs(e_printed[-1]) / t[-1] < 1e-3  # followed at tf
+    # It rings: the error changes sign again and again within tf, and the dominant exact root
+    # (damping 0.20, period 48 s) is lightly damped.
+    assert np.count_nonzero(np.diff(np.sign(e_printed[t > 5])) != 0) >= 5
+    from vcl.tuning.verdict import closed_loop_poles
+
+    s = _exact_root(K, tau, theta, printed, 1,
+                    _dominant(closed_loop_poles(1, K, tau, theta, printed)))
+    assert -s.real / abs(s) == pytest.approx(0.20, abs=0.01)
+    best = optimise(1, K, tau, theta)
+    ratio = itae(t, e_printed) / itae(t, ramp_error(fopdt_pi2(K, tau, theta, **best.params), t))
+    assert ratio == pytest.approx(13.9, abs=0.05)
+    assert ramp_verdict(1, K, tau, theta, printed).kind == "settled"
+
+
+def test_texts_describe_the_printed_scheme1_rows_as_they_behave():
+    import controllers.pi2 as pi2
+    from vcl.docs_render import experiments_dir
+    from vcl.tuning import correlations
+
+    plant = REG.plant("fopdt")({"K": 1.0, "tau": 10.0, "theta": 2.5})
+    message = REG.controller("pi2")({"scheme": 1}).run_action("tune_fopdt", plant,
+                                                              lambda *a: None).message
+    exp10 = (experiments_dir() / "10_pi_versus_pi2_ramp.md").read_text(encoding="utf-8")
+    for text in (message, pi2.DOC, correlations.__doc__, exp10):
+        flat = " ".join(text.split())
+        assert "ring" in flat and "0.38" in flat, text
+        assert "make this loop unstable" not in flat and "destabilise" not in flat
+    for text in (pi2.DOC, correlations.__doc__, exp10):
+        assert "13.9 times the optimum" in " ".join(text.split())

@@ -59,7 +59,8 @@ def ratios(n: int = 30, low: float = 0.1, high: float = 50.0) -> np.ndarray:
 def seed_start(scheme: int, ratio: float) -> dict[str, float]:
     """Start point from the printed table (scheme 1: scheme 2's row written as scheme 1).
 
-    The printed scheme-1 rows are not used as a start because they destabilise the loop.
+    The printed scheme-1 rows are not used as a start: read literally they ring (theta/tau below
+    0.384) or lose the loop (above it), so scheme 1 starts from scheme 2's row, (A-15), (A-16).
     """
     r2 = SEED[2]
     if scheme == 1:
