@@ -78,6 +78,7 @@ class DCMotor(Plant):
     doc = DOC
     # The drawing code lives beside this module (dc_motor.js) so it can be linted as JavaScript.
     animation = read_asset(__file__, ".js")
+    time_scale = 10.0  # poles near -2 and -10 1/s by default: a speed step settles in about 2 s
 
     def f(self, t, x, u, d, p):
         omega, i = x[1], x[2]  # x[0] is the angle: it drives nothing

@@ -79,6 +79,7 @@ class FOPDT(Plant):
     doc = DOC
     # Material moving along a pipe for theta seconds, drawn from the recorded u history.
     animation = read_asset(__file__, ".js")
+    time_scale = 120.0  # tau = 10 s, theta = 2.5 s: a step settles in about 50 s
 
     def f(self, t, x, u, d, p):
         # u is already the input delayed by theta (the engine's history, see dead_time).

@@ -243,6 +243,7 @@ class TwoTanks(Plant):
     pairings = {"q1": ("h1", "h2"), "q2": ("h2", "h1")}
     doc = DOC
     animation = ANIMATION
+    time_scale = 30.0  # slowest pole at -1 1/s by default: a step settles in about 5 s
 
     def f(self, t, x, u, d, p):
         return [

@@ -46,6 +46,9 @@ class Plant:
     animation
         JavaScript source of the animation (see docs/authoring.md), or None for the generic
         bar-gauge animation built from the variables' declarations.
+    time_scale
+        Seconds of simulated time that show one response (a step and its settling); the live
+        chart's default time window.
     pairings
         For each manipulated variable, the process variables it may control in Auto; the first
         is the default.
@@ -57,6 +60,8 @@ class Plant:
     parameters: ClassVar[tuple[Parameter, ...]] = ()
     doc: ClassVar[str] = ""
     animation: ClassVar[str | None] = None
+    #: Simulated seconds a student needs to see one response: the live chart's default window.
+    time_scale: ClassVar[float] = 10.0
 
     states: tuple[Variable, ...] = ()
     inputs: tuple[Variable, ...] = ()
@@ -128,6 +133,7 @@ class Plant:
             "disturbances": [v.info() for v in plant.disturbances],
             "pairings": {k: list(v) for k, v in plant.pairings.items()},
             "has_animation": cls.animation is not None,
+            "time_scale": float(cls.time_scale),
         }
 
     def symbols(self) -> dict[str, ca.SX]:
