@@ -645,10 +645,15 @@ class SessionManager:
         return next(iter(table.values()))
 
     def create(self) -> Session:
-        """A new session with the default plant and controller, its task started."""
-        if len(self.sessions) >= self.settings.max_sessions:
+        """A new session with the default plant and controller, its task started.
+
+        When the server is full, the session whose tab closed longest ago (at least
+        ``settings.evict_after`` seconds) gives its slot up; otherwise `SessionLimit`, and
+        `retry_after` says when to try again.
+        """
+        if len(self.sessions) >= self.settings.max_sessions and not self._evict_one():
             raise SessionLimit(f"the server holds its maximum of {self.settings.max_sessions} "
-                               "sessions; try again later")
+                               f"sessions; try again in {self.retry_after():.0f} s")
         sim = Simulation(self._default("plant")(), self._default("controller")())
         sid = secrets.token_urlsafe(24)
         session = Session(sid, sim, self)
@@ -683,6 +688,36 @@ class SessionManager:
         self._expiry[session.id] = loop.call_later(
             self.settings.grace_period, lambda: loop.create_task(self._expire(session.id))
         )
+
+    # -- slots of closed tabs (issue 13): a full server lends them to new students -------------
+    def _closed_for(self, session: Session, now: float) -> float:
+        """Seconds since ``session``'s tab closed (-1 while it is connected)."""
+        if session.connected or session.expires_at is None:
+            return -1.0
+        return now - (session.expires_at - self.settings.grace_period)
+
+    def _evict_one(self) -> bool:
+        """Remove the session closed longest ago, if that is ``evict_after`` or more."""
+        now = time.time()
+        closed = [(self._closed_for(s, now), s) for s in self.sessions.values()]
+        age, victim = max(closed, key=lambda c: c[0], default=(-1.0, None))
+        if victim is None or age < self.settings.evict_after:
+            return False
+        handle = self._expiry.pop(victim.id, None)
+        if handle is not None:
+            handle.cancel()
+        del self.sessions[victim.id]
+        asyncio.get_running_loop().create_task(victim.close())
+        log.info("session %s gave its slot to a new one (closed %.0f s ago)", victim.id[:6], age)
+        return True
+
+    def retry_after(self) -> float:
+        """Seconds until a full server can take a new session, as far as it can tell."""
+        now = time.time()
+        waits = [self.settings.evict_after - age for s in self.sessions.values()
+                 if (age := self._closed_for(s, now)) >= 0]
+        # Every session in use: a slot frees when a tab closes, evict_after later at the earliest.
+        return max(1.0, min(waits, default=self.settings.evict_after))
 
     async def _expire(self, sid: str) -> None:
         self._expiry.pop(sid, None)

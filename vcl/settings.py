@@ -73,6 +73,13 @@ class Settings(BaseSettings):
         history limit (`vcl.engine.EngineSettings.max_rows`, 2 hours at the default 100 samples
         a second, about 50 MB for the DC motor) this bounds the server's memory: 300 sessions
         that all record for two hours need about 15 GB.
+    evict_after
+        When the server is full, a session whose tab closed this many seconds ago gives its slot
+        to a new one (otherwise it is kept for ``grace_period``).
+    hello_timeout
+        Seconds a connection may take to send its HTTP request, and then its ``hello``.
+    max_header_bytes
+        Bound of an HTTP request's line and headers together (larger: 400 and closed).
     default_plant, default_controller
         Module a new session starts with (the first registered when absent).
     locks
@@ -92,6 +99,9 @@ class Settings(BaseSettings):
     send_queue_bytes: int = Field(512 * 1024, ge=16 * 1024)
     tick_budget: float = Field(0.02, gt=0)
     max_sessions: int = Field(300, ge=1)
+    evict_after: float = Field(5.0, ge=0)
+    hello_timeout: float = Field(5.0, gt=0)
+    max_header_bytes: int = Field(16 * 1024, ge=1024)
     default_plant: str = "dc_motor"
     default_controller: str = "pid"
     log_level: str = "info"

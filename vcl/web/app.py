@@ -15,6 +15,7 @@ from ..sessions import SessionManager
 from ..settings import Settings, get_settings
 from . import api, pages, websocket
 from .catalog import build_catalog
+from .limits import HeaderLimit
 from .paths import asset_folder
 
 __all__ = ["create_app"]
@@ -56,4 +57,5 @@ def create_app(settings: Settings | None = None, registry: Registry | None = Non
     # check_dir=False: a checkout without the page yet still serves the API and the websocket.
     app.mount("/static", StaticFiles(directory=asset_folder("static"), check_dir=False),
               name="static")
+    app.add_middleware(HeaderLimit, max_bytes=settings.max_header_bytes)
     return app

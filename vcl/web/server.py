@@ -11,6 +11,7 @@ import errno
 import socket
 import sys
 from pathlib import Path
+from typing import Any
 
 __all__ = ["serve", "add_serve_arguments", "settings_from_args", "main"]
 
@@ -27,6 +28,33 @@ def _bind(host: str, port: int) -> socket.socket:
     sock.listen(128)
     sock.set_inheritable(True)
     return sock
+
+
+def _http_protocol(request_timeout: float) -> type:
+    """uvicorn's h11 protocol, closing a connection that sends no request in ``request_timeout``.
+
+    uvicorn arms its keep-alive timer only after a first response, so a socket that connects and
+    sends nothing (or a header a byte at a time) is otherwise held for ever. h11 rather than
+    httptools: only h11 bounds the buffered request head (``h11_max_incomplete_event_size``).
+    """
+    from uvicorn.protocols.http.h11_impl import H11Protocol
+
+    class Protocol(H11Protocol):
+        def connection_made(self, transport: Any) -> None:
+            super().connection_made(transport)
+            self._vcl_deadline = self.loop.call_later(request_timeout, self._vcl_no_request)
+
+        def _vcl_no_request(self) -> None:
+            # After a websocket upgrade the transport belongs to the websocket protocol.
+            if (self.cycle is None and self.transport.get_protocol() is self
+                    and not self.transport.is_closing()):
+                self.transport.close()
+
+        def connection_lost(self, exc: Exception | None) -> None:
+            self._vcl_deadline.cancel()
+            super().connection_lost(exc)
+
+    return Protocol
 
 
 def serve(settings: object | None = None) -> int:
@@ -58,7 +86,8 @@ def serve(settings: object | None = None) -> int:
     # The application refuses messages over max_message_bytes with an error reply; the
     # transport limit sits far above it (1 MiB) only to bound memory, and closes with 1009.
     config = uvicorn.Config(app, log_level=s.log_level, ws_max_size=max(
-        s.max_message_bytes * 64, 1 << 20), ws_per_message_deflate=False)
+        s.max_message_bytes * 64, 1 << 20), ws_per_message_deflate=False,
+        http=_http_protocol(s.hello_timeout), h11_max_incomplete_event_size=s.max_header_bytes)
     server = uvicorn.Server(config)
     try:
         server.run(sockets=[sock])

@@ -21,7 +21,7 @@ import logging
 from fastapi import APIRouter, WebSocket
 from starlette.websockets import WebSocketState
 
-from ..protocol import ProtocolError, parse_inbound
+from ..protocol import Hello, ProtocolError, parse_inbound
 from ..sessions import HANDLED_ERRORS, Session, SessionLimit, SessionManager, describe_error, dumps
 from ..settings import Settings
 from .deps import CatalogDep, ManagerDep, SettingsDep
@@ -34,6 +34,10 @@ router = APIRouter()
 
 #: Close code for a connection replaced by the same session in another tab.
 REPLACED = 4000
+#: Close code for a connection that did not say hello within ``settings.hello_timeout``.
+HELLO_TIMEOUT = 4408
+#: Close code of a full server (RFC 6455's "try again later").
+TRY_AGAIN_LATER = 1013
 
 
 def _request_type(raw: str | bytes) -> str | None:
@@ -72,6 +76,7 @@ class Connection:
         self.refused = 0
         self._last_refusal = -1e9
         self.closing = False
+        self.close_code = 1000  # what the connection is closed with when the handler ends
 
     # -- outbound ------------------------------------------------------------------------------
     def put(self, text: str, is_frame: bool = False) -> None:
@@ -174,8 +179,8 @@ class Connection:
             return None
 
 
-async def _handshake(conn: Connection, manager: SessionManager, catalog: dict) -> Session | None:
-    """Wait for hello; create or resume the session and send the welcome."""
+async def _hello(conn: Connection) -> Hello | None:
+    """The client's hello; None when it left first. Anything else gets an error."""
     while True:
         raw = await conn.receive()
         if raw is None:
@@ -185,17 +190,33 @@ async def _handshake(conn: Connection, manager: SessionManager, catalog: dict) -
         msg = conn.parse(raw)
         if msg is None:
             continue
-        if msg.type != "hello":
-            conn.error("type", "the first message must be hello", msg.type)
-            continue
-        break
+        if isinstance(msg, Hello):
+            return msg
+        conn.error("type", "the first message must be hello", getattr(msg, "type", None))
+
+
+async def _handshake(conn: Connection, manager: SessionManager, catalog: dict) -> Session | None:
+    """Wait for hello; create or resume the session and send the welcome."""
+    timeout = conn.settings.hello_timeout
+    try:
+        # One deadline for the whole handshake: messages that are not hello do not extend it.
+        async with asyncio.timeout(timeout):
+            msg = await _hello(conn)
+    except TimeoutError:
+        conn.error("type", f"no hello within {timeout:g} s; the connection is closed", None)
+        conn.close_code = HELLO_TIMEOUT
+        return None
+    if msg is None:
+        return None
     session = manager.resume(msg.session)
     resumed = session is not None
     if session is None:
         try:
             session = manager.create()
         except SessionLimit as exc:
-            conn.error("session", str(exc), "hello")
+            conn.send({"type": "error", "field": "session", "message": str(exc),
+                       "request": "hello", "retry_after": round(manager.retry_after(), 1)})
+            conn.close_code = TRY_AGAIN_LATER
             return None
         if msg.session:
             conn.send({"type": "notice", "message": "the previous session has expired; a new "
@@ -250,4 +271,4 @@ async def websocket(
         writer.cancel()
         with contextlib.suppress(Exception):
             if ws.client_state == WebSocketState.CONNECTED:
-                await ws.close()
+                await ws.close(code=conn.close_code)
