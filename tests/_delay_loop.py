@@ -85,3 +85,61 @@ def itae(t: np.ndarray, e: np.ndarray) -> float:
     """Trapezoidal ∫ t |e| dt on the samples."""
     g = np.asarray(t) * np.abs(e)
     return float(np.sum((g[1:] + g[:-1]) * np.diff(t)) / 2.0)
+
+
+def printed_row(scheme: int, r: float) -> tuple[float, float, float]:
+    """Table 3-1 as printed (gain rows split at theta/tau = 1), K = tau = 1, as Kc, Ki1, Ki2."""
+    if scheme == 1:
+        kc = 1.1616 * r**-0.6880 if r <= 1 else 0.8133 * r**-0.1894
+        return kc, 0.2892 * r**-1.7942, 1.2358 * r**-1.0495
+    if scheme == 2:
+        kc = 1.0083 * r**-0.7854 if r <= 1 else 0.8480 * r**-0.1600
+        return series_to_parallel(kc, 1.0 / (0.4880 * r**-0.5501), 1.0 / (0.3805 * r**-0.8150))
+    kc = 1.0760 * r**-0.7868 if r <= 1 else 0.8318 * r**-0.0964
+    ti = 1.0 / (0.4317 * r**-0.6820)
+    return series_to_parallel(kc, ti, ti)
+
+
+def exact_phase_margin(kc: float, k1: float, k2: float, r: float) -> tuple[float, float]:
+    """(phase margin in degrees, gain crossover) of e^(-r s)(kc s² + k1 s + k2)/(s²(s + 1)),
+    the exact delay; asserts there is a single gain crossover (so the margin decides)."""
+    from scipy.optimize import brentq
+
+    def mag(w: float) -> float:
+        s = 1j * w
+        return abs((kc * s * s + k1 * s + k2) / (s * s * (s + 1)))
+
+    w = np.logspace(-5, 3, 40001)
+    m = np.array([mag(x) for x in w])
+    cross = np.nonzero(np.diff(np.sign(m - 1)))[0]
+    assert cross.size == 1
+    wc = brentq(lambda x: mag(x) - 1, w[cross[0]], w[cross[0] + 1], xtol=1e-14)
+    s = 1j * wc
+    phase = np.angle(kc * s * s + k1 * s + k2) - np.pi - np.arctan(wc) - r * wc
+    return float(np.degrees(phase) + 180.0), float(wc)
+
+
+def exact_root(K: float, tau: float, theta: float, kc: float, k1: float, k2: float,
+               s0: complex) -> complex:
+    """Root of s²(tau s + 1) + K e^(-theta s)(kc s² + k1 s + k2) by Newton from s0."""
+    s = complex(s0)
+    for _ in range(200):
+        n, dn = kc * s * s + k1 * s + k2, 2 * kc * s + k1
+        ex = K * np.exp(-theta * s)
+        step = (s * s * (tau * s + 1) + ex * n) / (3 * tau * s * s + 2 * s + ex * (dn - theta * n))
+        s -= step
+        if abs(step) < 1e-15 * max(1.0, abs(s)):
+            break
+    assert abs(s * s * (tau * s + 1) + K * np.exp(-theta * s) * (kc * s * s + k1 * s + k2)) < 1e-9
+    return s
+
+
+def settled_after(t: np.ndarray, e: np.ndarray, band: float) -> float:
+    """First time from which |e| stays below ``band`` (linear interpolation of the crossing)."""
+    out = np.nonzero(np.abs(e) >= band)[0]
+    if out.size == 0:
+        return float(t[0])
+    k = out[-1]
+    assert k + 1 < len(t), "not settled within the samples"
+    a, b = abs(e[k]), abs(e[k + 1])
+    return float(t[k] + (a - band) / (a - b) * (t[k + 1] - t[k]))

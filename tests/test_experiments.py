@@ -87,3 +87,157 @@ def test_pi_overshoot_and_settling(kc, tau_i, overshoot, settling):
     assert info["Overshoot"] == pytest.approx(overshoot, abs=0.6)
     assert info["SettlingTime"] == pytest.approx(settling, rel=0.04)
     assert f"{overshoot} %" in text and f"{settling:g}" in text
+
+
+# -- Experiments 10 and 11: FOPDT loops with dead time, from an independent simulator ------------
+# tests/_delay_loop.py integrates the delay-differential loop by the method of steps (scipy's
+# DOP853 on each dead-time interval); the tunings are computed here by hand from Table 3-1 and the
+# Belanger-Luyben rule as the experiments state them, and compared with the lab's as well.
+
+
+def _scheme3_by_hand(K: float, tau: float, theta: float) -> tuple[float, float]:
+    r = theta / tau
+    kkc = 1.0760 * r**-0.7868 if r <= 1 else 0.8318 * r**-0.0964
+    return kkc / K, tau / (0.4317 * r**-0.6820)
+
+
+def _bl_by_hand(K: float, tau: float, theta: float) -> tuple[float, float, float]:
+    ku = np.pi * tau / (2 * K * theta)  # integrating model k e^(-theta s)/s, k = K/tau
+    tb1 = 2.2 * 4 * theta
+    return ku / 3.2, tb1, 4 * tb1 * tb1
+
+
+def _slowest_mode(K: float, tau: float, theta: float, kc: float, k1: float, k2: float) -> float:
+    """Time constant of the rightmost root of the exact quasi-polynomial, Newton started from
+    every root of an order-10 Padé model (python-control's pade, not the lab's)."""
+    from tests._delay_loop import exact_root
+
+    num, den = control.pade(theta, 10)
+    poly = np.polyadd(np.polymul(np.polymul([tau, 1.0, 0.0, 0.0], [1.0]), den),
+                      K * np.polymul([kc, k1, k2], num))
+    found = []
+    for s0 in np.roots(poly):
+        try:
+            found.append(exact_root(K, tau, theta, kc, k1, k2, s0))
+        except AssertionError:
+            continue
+    lead = max(found, key=lambda s: s.real)
+    assert lead.real < 0
+    return -1.0 / lead.real
+
+
+FIG36 = {1: (1.0, 10.0, 10.0, 6000.0), 2: (0.2, 100.0, 5.0, 2000.0), 3: (1.0, 2.0, 20.0, 75000.0)}
+
+
+@pytest.fixture(scope="module")
+def fig36() -> dict[tuple[int, int], dict]:
+    """The six loops of Experiment 11 under a 0.1/s ramp: tuning, error, figures."""
+    from tests._delay_loop import fopdt_pi2, ramp_error, series_to_parallel, settled_after
+
+    out = {}
+    for plant, (K, tau, theta, t_end) in FIG36.items():
+        kc, ti = _scheme3_by_hand(K, tau, theta)
+        bkc, tb1, tb2 = _bl_by_hand(K, tau, theta)
+        for scheme, gains in ((3, series_to_parallel(kc, ti, ti)),
+                              (4, (bkc, bkc / tb1, bkc / tb2))):
+            horizon = t_end if scheme == 4 else 1000.0
+            t = np.linspace(0.0, horizon, int(horizon / (theta / 10)) + 1)
+            e = 0.1 * ramp_error(fopdt_pi2(K, tau, theta, *gains), t)
+            k = int(np.argmax(np.abs(e)))
+            out[plant, scheme] = {"gains": gains, "peak": e[k], "peak_time": t[k],
+                                  "settled": settled_after(t, e, 0.05),
+                                  "slowest": _slowest_mode(K, tau, theta, *gains)}
+    return out
+
+
+def test_experiment_11_tunings_are_those_of_the_lab():
+    text = " ".join(_text("11_scheme3_versus_belanger_luyben").split())
+    from vcl.tuning.correlations import correlation
+
+    quoted = {1: ("$K_c = 1.08$", "$\\tau_i = 23.2$ s", "$K_c = 0.49$", "$\\tau'_1 = 88$ s",
+                  "$\\tau'_2 = 30976$ s²"),
+              2: ("$K_c = 56.8$", "$\\tau_i = 30$ s", "$K_c = 49.1$", "$\\tau'_1 = 44$ s"),
+              3: ("$K_c = 0.67$", "$\\tau_i = 22.3$ s", "$K_c = 0.049$")}
+    for plant, (K, tau, theta, _) in FIG36.items():
+        kc, ti = _scheme3_by_hand(K, tau, theta)
+        bkc, tb1, tb2 = _bl_by_hand(K, tau, theta)
+        lab3, lab4 = correlation(3, K, tau, theta), correlation(4, K, tau, theta)
+        assert (lab3["Kc"], lab3["tau_i1"]) == pytest.approx((kc, ti), rel=1e-9)
+        assert (lab4["Kc"], lab4["tau_b1"], lab4["tau_b2"]) == pytest.approx((bkc, tb1, tb2))
+        for q in quoted[plant]:
+            assert q in text, q
+        values = [kc, ti, bkc, tb1, tb2][:len(quoted[plant])]
+        for q, v in zip(quoted[plant], values, strict=True):
+            number = float(q.split("=")[1].strip(" $s²"))
+            assert v == pytest.approx(number, rel=0.006, abs=1e-3), q
+
+
+def test_experiment_11_durations_and_sizes(fig36):
+    text = " ".join(_text("11_scheme3_versus_belanger_luyben").split())
+    s3, bl = fig36[1, 3], fig36[1, 4]
+    assert s3["peak"] == pytest.approx(1.5, abs=0.05) and "about 1.5, after 20 s" in text
+    assert s3["peak_time"] == pytest.approx(20.0, abs=1.0)
+    assert s3["settled"] == pytest.approx(85.0, abs=5.0) and "from about 85 s on" in text
+    assert bl["peak"] == pytest.approx(11.0, abs=0.5) and bl["peak_time"] == pytest.approx(
+        350.0, abs=10.0) and "about 11 at 350 s" in text
+    assert bl["settled"] == pytest.approx(3100.0, rel=0.02) and "from about 3100 s on" in text
+    assert bl["slowest"] == pytest.approx(528.0, abs=1.0) and "slowest mode 528 s" in text
+    # Plant 2: both work.
+    assert fig36[2, 3]["settled"] == pytest.approx(85.0, abs=5.0)
+    assert fig36[2, 4]["settled"] == pytest.approx(215.0, abs=5.0)
+    assert "$|e| < 0.05$ from about 85 s on" in text and "from about 215 s on" in text
+    # Plant 3: scheme 3 settles; Belanger-Luyben is stable but useless.
+    assert fig36[3, 3]["settled"] == pytest.approx(180.0, abs=5.0) and "from about 180 s on" in text
+    bl3 = fig36[3, 4]
+    assert bl3["peak"] > 100 and bl3["peak_time"] > 2000
+    assert "for more than 2000 s, to over 100" in text
+    assert bl3["settled"] == pytest.approx(61_000.0, rel=0.02)
+    assert "only from about 61 000 s on (17 hours)" in text and bl3["settled"] / 3600 == \
+        pytest.approx(17, abs=0.5)
+    assert bl3["slowest"] == pytest.approx(7700.0, rel=0.01) and "about 7700 s" in text
+    assert "lose the loop" not in text and "still stable, but far too slow" in text
+
+
+def test_experiment_10_pi_offset_and_pi2_tunings():
+    from tests._delay_loop import fopdt_pi2, itae, ramp_error, series_to_parallel
+    from vcl.tuning.correlations import correlation
+    from vcl.tuning.itae import optimise
+
+    text = " ".join(_text("10_pi_versus_pi2_ramp").split())
+    K, tau, theta = 1.0, 10.0, 2.5
+    # Step 3: a PI controller follows a 0.1/s ramp with the error a tau_I/(K Kc) = 0.5, then 0.25.
+    t = np.linspace(0.0, 400.0, 4001)
+    for kc, offset in ((2.0, 0.5), (4.0, 0.25)):
+        e = 0.1 * ramp_error(fopdt_pi2(K, tau, theta, kc, kc / 10.0, 0.0), t)
+        assert e[-1] == pytest.approx(offset, abs=1e-3)
+    e = 0.1 * ramp_error(fopdt_pi2(K, tau, theta, 2.0, 0.2, 0.0), t)
+    assert e[t == 100.0][0] == pytest.approx(0.5, abs=0.01)  # "wait about 100 s"
+    assert "$0.1 \\cdot 10/(1 \\cdot 2) = 0.5$" in text
+    # Step 4: Table 3-1, scheme 3.
+    kc, ti = _scheme3_by_hand(K, tau, theta)
+    assert kc == pytest.approx(3.20, abs=0.005) and ti == pytest.approx(9.0, abs=0.05)
+    assert "$K_c \\approx 3.20$" in text and "$\\tau_i \\approx 9.0$ s" in text
+    # Step 5: the optimum and its gain in ITAE, both ITAEs from the independent simulator.
+    best = optimise(3, K, tau, theta)
+    assert best.params["Kc"] == pytest.approx(3.13, abs=0.005)
+    assert best.params["tau_i1"] == pytest.approx(9.77, abs=0.005)
+    assert "$K_c \\approx 3.13$" in text and "$\\tau_i \\approx 9.77$ s" in text
+    t = np.linspace(0.0, 150.0, 15001)
+
+    def q(kc: float, ti: float) -> float:
+        return itae(t, ramp_error(fopdt_pi2(K, tau, theta, *series_to_parallel(kc, ti, ti)), t))
+
+    opt = q(best.params["Kc"], best.params["tau_i1"])
+    assert 1 - opt / q(kc, ti) == pytest.approx(0.13, abs=0.005) and "by about 13 %" in text
+    for dk, dt in ((1.03, 1.0), (0.97, 1.0), (1.0, 1.03), (1.0, 0.97)):
+        assert q(best.params["Kc"] * dk, best.params["tau_i1"] * dt) > opt
+    # Step 6: the regenerated scheme-1 rows, by hand from coefficients.md, and complex zeros.
+    r = theta / tau
+    g = (0.9843 * r**-0.8800 / K, 1.3723 * r**-1.0835 / (tau * K),
+         0.2968 * r**-1.8169 / (tau * tau * K))
+    lab = correlation(1, K, tau, theta)
+    assert (lab["Kc"], lab["Ki1"], lab["Ki2"]) == pytest.approx(g, rel=1e-9)
+    assert g == pytest.approx((3.33, 0.616, 0.0368), rel=2e-3)
+    assert "$K_c \\approx 3.33$" in text and "$K_{i1} \\approx 0.616$" in text
+    assert "$K_{i2} \\approx 0.0368$" in text
+    assert g[1] ** 2 < 4 * g[0] * g[2] and "no scheme-2 form" in text

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tests._delay_loop import exact_phase_margin, printed_row
 from tests._helpers import test_registry
 from vcl.tuning.correlations import REGENERATED, correlation
 from vcl.tuning.itae import RampITAE, optimise, to_scaled
@@ -177,30 +178,11 @@ def test_table_3_1_on_the_theta_near_tau_plant_settles():
 
 # -- the printed scheme-1 rows, read literally (issue 12) ------------------------------------------
 def _printed_scheme1(r: float) -> tuple[float, float, float]:
-    """Table 3-1's scheme-1 rows as printed, by hand (K = tau = 1)."""
-    kc = 1.1616 * r**-0.6880 if r <= 1 else 0.8133 * r**-0.1894
-    return kc, 0.2892 * r**-1.7942, 1.2358 * r**-1.0495
+    return printed_row(1, r)
 
 
 def _exact_phase_margin(r: float) -> float:
-    """Phase margin (degrees) of L = e^(-r s)(Kc s² + Ki1 s + Ki2)/(s²(s + 1)), the exact delay,
-    the gain crossover found on |L(jw)| = 1 by brentq (numpy and scipy only)."""
-    from scipy.optimize import brentq
-
-    kc, k1, k2 = _printed_scheme1(r)
-
-    def mag(w: float) -> float:
-        s = 1j * w
-        return abs((kc * s * s + k1 * s + k2) / (s * s * (s + 1)))
-
-    w = np.logspace(-3, 3, 20001)
-    m = np.array([mag(x) for x in w])
-    cross = np.nonzero(np.diff(np.sign(m - 1)))[0]
-    assert cross.size == 1  # one gain crossover: the phase margin decides stability
-    wc = brentq(lambda x: mag(x) - 1, w[cross[0]], w[cross[0] + 1], xtol=1e-14)
-    s = 1j * wc
-    phase = np.angle(kc * s * s + k1 * s + k2) - np.pi - np.arctan(wc) - r * wc
-    return float(np.degrees(phase) + 180.0)
+    return exact_phase_margin(*_printed_scheme1(r), r)[0]
 
 
 def test_printed_scheme1_rows_lose_the_loop_from_0_384():
