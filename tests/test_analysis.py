@@ -196,7 +196,7 @@ class SampledP(Controller):
     def sample_time(self, p):
         return p["Ts"]
 
-    def step(self, t, sig):
+    def step(self, sig):
         return sig.bias + self.params["Kc"] * (sig.r - sig.y)
 
     def transfer_function(self, p, dt):
@@ -555,4 +555,5 @@ def test_a_rise_within_one_sample_is_not_reported_as_zero():
     t = np.array([0.0, 1.0, 2.0, 3.0])
     y = np.array([0.0, 1.0, 1.0, 1.0])
     figures = step_figures(t, y, 1.0)
-    assert figures["rise_time"] is None and figures["settling_time"] == pytest.approx(1.0)
+    # The settling time is interpolated: the line from 0 to 1 enters the 2 % band at 0.98.
+    assert figures["rise_time"] is None and figures["settling_time"] == pytest.approx(0.98)

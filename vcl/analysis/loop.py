@@ -11,8 +11,9 @@ Three representations are kept, each used where it is exact:
   zeros, the displayed transfer function and the root locus come from it.
 * **frequency** (`LoopSystem.frequency`): ``G(jw) e^{-jw theta}`` with the exact delay, closed with
   ``C(jw)`` frequency by frequency; Bode, Nyquist, Nichols, bandwidth and margins come from it.
-* **time** (`LoopSystem.step`): the exact delayed step response; in closed loop with a dead time
-  it is computed on a fine sampling grid where the delay is an exact whole number of samples.
+* **time** (`LoopSystem.step`): the delayed step response; exact in open loop (a shift), and in
+  closed loop with a dead time that of the delay-differential loop on a grid where the delay is
+  a whole number of samples, the delayed MV linear between samples (`_delay_loop_step`).
 
 In Auto the loop transfer function of the displayed loop is taken with the other loops closed
 ("sequential loop closing"): ``L_j = C g_jj^eff``, so ``1 + L_j = 0`` gives the poles of the
@@ -202,29 +203,88 @@ class LoopSystem:
         return self._closed_step_with_delay(t_end)
 
     def _closed_step_with_delay(self, t_end: float) -> tuple[np.ndarray, np.ndarray]:
-        """Closed loop with the exact dead time: the loop sampled so fine that the delay is a
-        whole number N of samples; ``z^-N`` is then exact and the rest is zero-order hold."""
-        n_delay = int(min(120, max(10, np.ceil(self.theta / (t_end / 1500)))))
+        """Closed loop with the dead time as an exact shift of N samples of h = theta/N; between
+        samples the delayed MV is taken as linear (see `_delay_loop_step`), which the note says
+        together with the size of that approximation, measured by halving N."""
+        # Even, so that the grid of N/2 (the error estimate) shares every second sample.
+        n_delay = 2 * int(min(200, max(10, np.ceil(self.theta / (t_end / 3000) / 2))))
         ts = self.theta / n_delay
         if t_end / ts > MAX_DELAY_SAMPLES:
             # theta is tiny beside the response's time scale: the exact grid would need
-            # millions of samples (gigabytes), while the Padé model is then exact to plot scale.
+            # millions of samples, while the Padé model is then exact to plot scale.
             T, y = _refined_step(self.H, t_end, 600)
             self.notes.append(f"closed-loop step response with the Padé approximation of the "
                               f"dead time (θ = {self.theta:g} s is under 1/"
                               f"{MAX_DELAY_SAMPLES // n_delay} of the {t_end:.3g} s horizon)")
             return T, y
         K = _diag(control.ss(self.controller), self.n)
-        Ld = control.c2d(control.series(K, self.G), ts, "zoh")
-        zN = control.ss(control.tf([1.0], [1.0] + [0.0] * n_delay, ts))
-        Tcl = control.feedback(control.series(_diag(zN, self.n), Ld), np.eye(self.n))
-        k = int(np.ceil(t_end / ts))
-        T = np.arange(k + 1) * ts
-        y = _step_y(element(Tcl, self.display, self.display), T)
-        self.notes.append(f"closed-loop step response with the exact dead time, computed on a "
-                          f"grid of {ts:.3g} s ({n_delay} samples per dead time)")
-        stride = max(1, len(T) // 1500)
+        steps = int(np.ceil(t_end / ts))
+        y = _delay_loop_step(K, self.G, n_delay, ts, steps, self.display)
+        coarse = _delay_loop_step(K, self.G, n_delay // 2, 2 * ts, steps // 2, self.display)
+        scale = max(float(np.max(np.abs(y))), 1e-300)
+        change = float(np.max(np.abs(y[: 2 * coarse.size: 2] - coarse))) / scale
+        self.notes.append(
+            f"closed-loop step response of the delay-differential loop: the dead time is an "
+            f"exact shift of {n_delay} samples of {ts:.3g} s, and between samples the delayed "
+            f"MV is interpolated linearly (exact for a piecewise-linear MV, otherwise an error "
+            f"of order h²: halving the samples changes the response by {change:.1g} of its "
+            f"largest value)")
+        T = np.arange(steps + 1) * ts
+        stride = max(1, len(T) // 3000)
         return T[::stride], y[::stride]
+
+
+def _delay_loop_step(K: control.StateSpace, G: control.StateSpace, n_delay: int, h: float,
+                     steps: int, display: int) -> np.ndarray:
+    """Step of the set point ``display`` of the loop u = K (r - y), y = G u(t - theta), with
+    theta = ``n_delay`` h, sampled at k h, k = 0..``steps``, from rest.
+
+    The state z = (controller, plant) obeys z' = A z + Bw w + Br r with w(t) = u(t - theta).
+    Over each sample w is taken linear between its values at the ends (a first-order hold on
+    the delayed MV; u's jumps, at t = 0 and then every theta, fall on samples, so the left and
+    right values are kept apart), and z is propagated exactly for that input by the matrix
+    exponential of the augmented system. The only approximation is that interpolation: error
+    O(h²), and none at all where u is linear in t.
+    """
+    Ak, Bk, Ck, Dk = (np.asarray(M, dtype=float) for M in (K.A, K.B, K.C, K.D))
+    Ap, Bp, Cp, Dp = (np.asarray(M, dtype=float) for M in (G.A, G.B, G.C, G.D))
+    nk, npl, m = Ak.shape[0], Ap.shape[0], Bp.shape[1]
+    A = np.block([[Ak, -Bk @ Cp], [np.zeros((npl, nk)), Ap]])
+    Bw = np.vstack([-Bk @ Dp, Bp])
+    Br = np.vstack([Bk, np.zeros((npl, m))])
+    Cu, Dur, Duw = np.hstack([Ck, -Dk @ Cp]), Dk, -Dk @ Dp
+    n = nk + npl
+    # exp(h [[A, B, 0], [0, 0, I/h], [0, 0, 0]]) = [[Phi, G0, G1], ...]: z(h) = Phi z(0)
+    # + G0 v(0) + G1 (v(h) - v(0)) for a linear input v, here v = (w, r).
+    B = np.hstack([Bw, Br])
+    q = B.shape[1]
+    M = np.zeros((n + 2 * q, n + 2 * q))
+    M[:n, :n], M[:n, n:n + q], M[n:n + q, n + q:] = A * h, B * h, np.eye(q)
+    E = scipy.linalg.expm(M)
+    Phi, G0, G1 = E[:n, :n], E[:n, n:n + q], E[:n, n + q:]
+    Gw0, Gw1, Gr0 = G0[:, :m] - G1[:, :m], G1[:, :m], G0[:, m:]  # r = e_display from t = 0+
+    r = np.zeros(m)
+    r[display] = 1.0
+    drive = Gr0 @ r  # r is constant over every sample from t = 0 on
+    Cy, Dy = np.concatenate([np.zeros(nk), Cp[display]]), Dp[display]
+    z = np.zeros(n)
+    # u at each sample, from the right and from the left (they differ where u jumps).
+    u_right = np.zeros((steps + 1, m))
+    u_left = np.zeros((steps + 1, m))
+    y = np.zeros(steps + 1)
+    zero = np.zeros(m)
+    for k in range(steps + 1):
+        w_right = u_right[k - n_delay] if k >= n_delay else zero
+        w_left = u_left[k - n_delay] if k >= n_delay else zero
+        u_right[k] = Cu @ z + Dur @ r + Duw @ w_right
+        u_left[k] = (Cu @ z + Duw @ w_left + (Dur @ r if k > 0 else 0.0))
+        y[k] = Cy @ z + Dy @ w_right
+        if k == steps:
+            break
+        j = k + 1 - n_delay
+        w_next = u_left[j] if j >= 0 else zero  # w at the end of the sample, from the left
+        z = Phi @ z + Gw0 @ w_right + Gw1 @ w_next + drive
+    return y
 
 
 def _step_y(sys: control.StateSpace, T: np.ndarray) -> np.ndarray:

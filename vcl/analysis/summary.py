@@ -93,30 +93,70 @@ def frequency_grid(
     return np.logspace(math.log10(w_lo), math.log10(w_hi), points)
 
 
+def _first_crossing(t: np.ndarray, v: np.ndarray, level: float) -> tuple[float, int]:
+    """First time ``v`` (rising through the samples) reaches ``level``, linearly interpolated
+    between the samples either side, and the index of the first sample at or above it."""
+    k = int(np.argmax(v >= level))
+    if k == 0:
+        return float(t[0]), 0
+    a = (level - v[k - 1]) / (v[k] - v[k - 1])
+    return float(t[k - 1] + a * (t[k] - t[k - 1])), k
+
+
 def step_figures(t: np.ndarray, y: np.ndarray, final: float | None) -> dict[str, float | None]:
-    """Rise time (10-90 %), 2 % settling time, overshoot (%), peak and steady-state value."""
+    """Rise time (10-90 %), 2 % settling time, overshoot (%), peak and steady-state value.
+
+    The times are those of the response itself, not of its samples: each crossing (10 % and 90 %
+    of the final value, the last exit from the 2 % band) is interpolated linearly between the
+    samples either side, and the peak by the parabola through the largest sample and its
+    neighbours. The definitions are python-control's ``step_info``.
+    """
     empty = dict.fromkeys(("rise_time", "settling_time", "overshoot", "peak", "peak_time",
                            "steady_state"))
     if final is None or not math.isfinite(final) or abs(final) < 1e-14:
         return empty
+    t = np.asarray(t, dtype=float)
     y = np.asarray(y, dtype=float)
     if not np.any(np.sign(final) * (y - 0.9 * final) >= 0):
-        # Never reaches 90 % within the horizon: no rise time (step_info would index nothing).
+        # Never reaches 90 % within the horizon: no rise time.
         return empty
     if not np.all(np.isfinite(y)) or abs(y[-1] - final) > 0.02 * abs(final):
         # Not settled at the end of the horizon (a diverging or undamped response): figures
         # measured on it would describe the horizon, not the system.
         return empty
-    info = control.step_info(y, t, yfinal=final)
-    rise: float | None = float(info["RiseTime"])
-    if rise == 0 and np.sign(final) * (y[0] - 0.1 * final) < 0:
+    v = y / final  # the response as a fraction of its final value (rising to 1)
+    t10, k10 = _first_crossing(t, v, 0.1)
+    t90, k90 = _first_crossing(t, v, 0.9)
+    rise: float | None = t90 - t10
+    if k10 == k90 and k10 > 0:
         rise = None  # from under 10 % to over 90 % within one sample: not resolved
+    dev = np.abs(v - 1.0)
+    outside = np.nonzero(dev > 0.02)[0]
+    if outside.size == 0:
+        settling = float(t[0])
+    else:
+        k = int(outside[-1])  # the last sample outside the band; k + 1 is inside (checked above)
+        a = (dev[k] - 0.02) / (dev[k] - dev[k + 1])
+        settling = float(t[k] + a * (t[k + 1] - t[k]))
+    k = int(np.argmax(v))
+    peak_v, peak_t = float(v[k]), float(t[k])
+    if 0 < k < len(v) - 1:
+        # The vertex of the parabola through the three samples around the largest one.
+        (t0, t1, t2), (v0, v1, v2) = t[k - 1:k + 2], v[k - 1:k + 2]
+        d = (t1 - t0) * (t2 - t0) * (t2 - t1)
+        c2 = ((v2 - v1) * (t1 - t0) - (v1 - v0) * (t2 - t1)) / d
+        if c2 < 0:
+            c1 = (v1 - v0) / (t1 - t0) - c2 * (t0 + t1)
+            tv = -c1 / (2 * c2)
+            if t0 <= tv <= t2:
+                peak_t = float(tv)
+                peak_v = float(v1 + c1 * (tv - t1) + c2 * (tv * tv - t1 * t1))
     return {
         "rise_time": rise,
-        "settling_time": float(info["SettlingTime"]),
-        "overshoot": float(info["Overshoot"]),
-        "peak": float(info["Peak"]),
-        "peak_time": float(info["PeakTime"]),
+        "settling_time": settling,
+        "overshoot": max(0.0, 100.0 * (peak_v - 1.0)),
+        "peak": abs(peak_v * final),
+        "peak_time": peak_t,
         "steady_state": float(final),
     }
 
