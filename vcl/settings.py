@@ -73,6 +73,9 @@ class Settings(BaseSettings):
         history limit (`vcl.engine.EngineSettings.max_rows`, 2 hours at the default 100 samples
         a second, about 50 MB for the DC motor) this bounds the server's memory: 300 sessions
         that all record for two hours need about 15 GB.
+    allowed_origins
+        Origins besides the page's own (``https://lab.example.org``; ``*``: any) whose pages may
+        open the websocket: needed behind a proxy that rewrites the Host header.
     evict_after
         When the server is full, a session whose tab closed this many seconds ago gives its slot
         to a new one (otherwise it is kept for ``grace_period``).
@@ -100,6 +103,7 @@ class Settings(BaseSettings):
     tick_budget: float = Field(0.02, gt=0)
     max_sessions: int = Field(300, ge=1)
     evict_after: float = Field(5.0, ge=0)
+    allowed_origins: list[str] = Field(default_factory=list)
     hello_timeout: float = Field(5.0, gt=0)
     max_header_bytes: int = Field(16 * 1024, ge=1024)
     default_plant: str = "dc_motor"

@@ -80,6 +80,9 @@ export class Controls {
   constructor(app) {
     this.app = app;
     this.form = document.getElementById("interaction-form");
+    // Enter in a number box commits that value; the form itself never submits (the page's
+    // Content-Security-Policy forbids the inline onsubmit this replaces).
+    this.form?.addEventListener("submit", (ev) => ev.preventDefault());
     this.built = { plant: null, controller: null, pairingKey: null };
     this.fields = {}; // "plant.J" -> {input, slider, error, param}
     this.lastParam = null;

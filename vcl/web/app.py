@@ -17,6 +17,7 @@ from . import api, pages, websocket
 from .catalog import build_catalog
 from .limits import HeaderLimit
 from .paths import asset_folder
+from .security import SecurityHeaders
 
 __all__ = ["create_app"]
 
@@ -57,5 +58,6 @@ def create_app(settings: Settings | None = None, registry: Registry | None = Non
     # check_dir=False: a checkout without the page yet still serves the API and the websocket.
     app.mount("/static", StaticFiles(directory=asset_folder("static"), check_dir=False),
               name="static")
+    app.add_middleware(SecurityHeaders)
     app.add_middleware(HeaderLimit, max_bytes=settings.max_header_bytes)
     return app

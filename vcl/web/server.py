@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import errno
+import logging
 import socket
 import sys
 from pathlib import Path
@@ -66,6 +67,7 @@ def serve(settings: object | None = None) -> int:
 
     from ..settings import Settings, get_settings
     from .app import create_app
+    from .security import RedactSessions
 
     s: Settings = settings if isinstance(settings, Settings) else get_settings()
     try:
@@ -88,6 +90,9 @@ def serve(settings: object | None = None) -> int:
     config = uvicorn.Config(app, log_level=s.log_level, ws_max_size=max(
         s.max_message_bytes * 64, 1 << 20), ws_per_message_deflate=False,
         http=_http_protocol(s.hello_timeout), h11_max_incomplete_event_size=s.max_header_bytes)
+    # Session ids are bearer tokens: the export URL holds one, the access log must not.
+    for name in ("uvicorn.access", "uvicorn.error"):
+        logging.getLogger(name).addFilter(RedactSessions())
     server = uvicorn.Server(config)
     try:
         server.run(sockets=[sock])

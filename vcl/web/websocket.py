@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import json
 import logging
 
+import orjson
 from fastapi import APIRouter, WebSocket
 from starlette.websockets import WebSocketState
 
@@ -26,6 +26,7 @@ from ..sessions import HANDLED_ERRORS, Session, SessionLimit, SessionManager, de
 from ..settings import Settings
 from .deps import CatalogDep, ManagerDep, SettingsDep
 from .limits import TokenBucket
+from .security import origin_allowed
 
 __all__ = ["router", "Connection"]
 
@@ -43,8 +44,8 @@ TRY_AGAIN_LATER = 1013
 def _request_type(raw: str | bytes) -> str | None:
     """The ``type`` of a message that failed, when it can be read (for the error's "request")."""
     try:
-        obj = json.loads(raw)
-    except (ValueError, TypeError):
+        obj = orjson.loads(raw)  # depth-limited (1024): a deep message is an error, not a crash
+    except (ValueError, TypeError, RecursionError):
         return None
     t = obj.get("type") if isinstance(obj, dict) else None
     return t if isinstance(t, str) and len(t) <= 64 else None
@@ -234,6 +235,13 @@ async def _handshake(conn: Connection, manager: SessionManager, catalog: dict) -
 async def websocket(
     ws: WebSocket, manager: ManagerDep, settings: SettingsDep, catalog: CatalogDep
 ) -> None:
+    origin = ws.headers.get("origin")
+    if not origin_allowed(origin, ws.headers.get("host"), settings.allowed_origins):
+        # Another site's page: refused before the handshake completes (the browser sees 403).
+        log.warning("websocket from origin %r refused (not this server's page; allowed_origins "
+                    "lists others)", origin[:200] if origin else origin)
+        await ws.close(code=1008)
+        return
     await ws.accept()
     conn = Connection(ws, settings)
     writer = asyncio.create_task(conn.writer())
