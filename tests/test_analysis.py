@@ -420,10 +420,10 @@ def test_a_short_dead_time_keeps_the_plant_pole_and_the_step_figures(theta):
     tau = 10.0
     res = strict_json(analyse(fopdt(theta)))
     assert "error" not in res
-    # Reference poles: the plant's -1/tau and the Padé denominator's roots, computed here.
-    _, den = control.pade(theta, 4)
-    ref = np.sort_complex(np.concatenate([[-1 / tau], np.roots(den)]))
-    assert np.allclose(roots(res["poles"]), ref, rtol=1e-6)
+    # The plant is its pole -1/tau and a dead time: no Padé poles among its poles.
+    assert np.allclose(roots(res["poles"]), [-1 / tau], rtol=1e-9)
+    assert res["summary"]["text"][0] == f"The plant is stable (1 pole and a dead time of " \
+        f"{theta:.4g} s)."
     assert res["hidden_poles"] == []
     s = res["summary"]
     assert s["dominant_time_constant"] == pytest.approx(tau, rel=1e-9)
@@ -450,8 +450,17 @@ def test_a_long_dead_time_loop_is_unstable_with_its_poles_shown_and_no_step_figu
                       Kc * K * np.polymul([ti, 1.0], pnum))
     ref = np.roots(char)
     assert np.sum(ref.real > 0) == 4
-    assert np.allclose(roots(res["poles"]), np.sort_complex(ref), rtol=1e-6, atol=1e-9)
     s = res["summary"]
+    # Each pole is either exact (a root of the quasi-polynomial s (tau s + 1) ti
+    # + Kc K (ti s + 1) e^(-theta s), evaluated here) or marked as a Padé pole (one of ref).
+    for p in s["poles"]:
+        z = complex(p["re"], p["im"])
+        if p["approximate"]:
+            assert np.min(np.abs(ref - z)) < 1e-6 * max(1.0, abs(z))
+        else:
+            f = z * (tau * z + 1) * ti + Kc * K * (ti * z + 1) * np.exp(-theta * z)
+            assert abs(f) < 1e-8 * max(1.0, abs(z) ** 2 * tau * ti)
+    assert not s["poles"][0]["approximate"] and s["poles"][0]["re"] > 0  # the dominant: exact
     assert s["hidden_unstable"] == [] and res["hidden_poles"] == []
     assert s["stability"] == "unstable" and s["shown_stability"] == "unstable"
     assert all(s[k] is None for k in ("rise_time", "settling_time", "overshoot", "peak"))

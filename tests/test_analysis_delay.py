@@ -113,3 +113,71 @@ def test_step_figures_interpolate_between_samples():
     assert f["rise_time"] == pytest.approx(t90 - t10, abs=2e-3)
     last_out = fine[np.nonzero(np.abs(yf - 1) > 0.02)[0][-1]]
     assert f["settling_time"] == pytest.approx(last_out, abs=5e-3)
+
+
+# -- poles and zeros reported for what they are (issue 12) ---------------------------------------
+def _pi_quasi_root(K: float, tau: float, theta: float, Kc: float, ti: float,
+                   s0: complex) -> complex:
+    """Newton on s (tau s + 1) ti + K Kc (ti s + 1) e^(-theta s) = 0, by hand."""
+    s = complex(s0)
+    for _ in range(100):
+        ex = K * Kc * np.exp(-theta * s)
+        f = s * (tau * s + 1) * ti + ex * (ti * s + 1)
+        df = (2 * tau * s + 1) * ti + ex * (ti - theta * (ti * s + 1))
+        s -= f / df
+    return s
+
+
+def test_open_loop_fopdt_is_one_pole_and_a_dead_time():
+    sim = Simulation(REG.plant("fopdt")(), REG.controller("pid")())
+    sim.set_plant_params({"K": 1.5, "tau": 8.0, "theta": 3.0})
+    res = json.loads(json.dumps(analyse(sim), allow_nan=False))
+    assert [(p["re"], p["im"]) for p in res["poles"]] == [(pytest.approx(-1 / 8.0), 0.0)]
+    assert res["zeros"] == []
+    text = res["summary"]["text"]
+    assert text[0] == "The plant is stable (1 pole and a dead time of 3 s)."
+    assert sum(line.startswith("Pole ") for line in text) == 1
+
+
+def test_closed_loop_poles_with_dead_time_are_exact_roots_or_marked_pade():
+    K, tau, theta, Kc, ti = 1.5, 8.0, 3.0, 1.5, 6.0
+    res = _fopdt_pid(K, tau, theta, Kc=Kc, tau_i=ti)
+    rows = res["summary"]["poles"]
+    import control
+
+    # An independent set of starting points: python-control's Padé of order 10.
+    pn, pd = control.pade(theta, 10)
+    char = np.polyadd(np.polymul(np.polymul([ti, 0.0], [tau, 1.0]), pd),
+                      K * Kc * np.polymul([ti, 1.0], pn))
+    starts = np.roots(char)
+    dominant = sorted({complex(round(z.real, 9), round(z.imag, 9)) for z in
+                       (_pi_quasi_root(K, tau, theta, Kc, ti, s0) for s0 in starts
+                        if s0.real > -1.0)}, key=lambda z: -z.real)[:3]
+    exact = [complex(p["re"], p["im"]) for p in rows if not p["approximate"]]
+    for z in dominant:  # the slowest exact roots are all reported, as exact
+        assert min(abs(np.array(exact) - z)) < 1e-8
+    for z in exact:
+        f = z * (tau * z + 1) * ti + K * Kc * (ti * z + 1) * np.exp(-theta * z)
+        assert abs(f) < 1e-9
+    text = res["summary"]["text"]
+    n_approx = sum(p["approximate"] for p in rows)
+    assert n_approx >= 1 and sum("(Padé approximation)" in t for t in text) == n_approx
+    assert f"{len(exact)} exact roots of the characteristic equation" in text[0]
+    assert not any(t.startswith("Steady-state error") and "e-" in t for t in text)
+    assert "Steady-state error to a unit step: 0 %." in text
+
+
+def test_an_unstable_loop_has_no_dc_gain_or_bandwidth():
+    K, tau, theta, Kc, ti = 1.0, 10.0, 2.5, 8.0, 10.0
+    # Unstable: the exact quasi-polynomial has a root in the right half plane (Newton from the
+    # crossover region), independently of the lab.
+    s = _pi_quasi_root(K, tau, theta, Kc, ti, complex(0.1, 0.8))
+    assert s.real > 0
+    res = _fopdt_pid(K, tau, theta, Kc=Kc, tau_i=ti)
+    summ = res["summary"]
+    assert summ["stability"] == "unstable"
+    assert summ["dc_gain"] is None and summ["bandwidth"] is None
+    assert not any(t.startswith(("DC gain", "Bandwidth")) for t in summ["text"])
+    top = max((p for p in summ["poles"]), key=lambda p: p["re"])
+    assert not top["approximate"] and complex(top["re"], abs(top["im"])) == pytest.approx(
+        complex(s.real, abs(s.imag)), abs=1e-8)

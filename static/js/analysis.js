@@ -226,7 +226,7 @@ class AnalysisTab {
   renderPoleTable(rows) {
     const head = el("tr", {}, ...["Pole", "Damping ratio", "Natural frequency (rad/s)", "Time constant (s)"].map((h) => el("th", { scope: "col", text: h })));
     const body = rows.map((p) => el("tr", {},
-      el("td", { text: complexText(p) }), el("td", { text: fmt(p.damping, 3) }),
+      el("td", { text: complexText(p) + (p.approximate ? " (Padé)" : "") }), el("td", { text: fmt(p.damping, 3) }),
       el("td", { text: fmt(p.wn) }), el("td", { text: fmt(p.tau) })));
     this.poleTable.replaceChildren(el("caption", { text: "Poles" }), el("thead", {}, head), el("tbody", {}, ...body));
   }

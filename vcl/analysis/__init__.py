@@ -24,7 +24,7 @@ import scipy.signal
 
 from ..protocol import json_safe
 from .linearise import OperatingPoint, linearise
-from .loop import LoopSystem, build_loop, element, visible_poles
+from .loop import LoopSystem, build_loop, element, exact_delay_poles, visible_poles
 from .mathml import tf_mathml, tf_tex, tf_text, trim
 from .summary import (
     bandwidth,
@@ -222,7 +222,14 @@ def _analyse(sim: Any, full: control.StateSpace, point: OperatingPoint,
     pv_var = plant.outputs[pvs.index(pv)]
     var = "z" if ls.discrete else "s"
 
-    poles, hidden = visible_poles(ls.model)
+    exact: np.ndarray | None = None
+    if theta > 0 and not ls.discrete and not closed:
+        # The plant is its rational part and a dead time: the Padé poles are not the plant's.
+        poles, hidden = visible_poles(ls.G)
+    else:
+        poles, hidden = visible_poles(ls.model)
+        if theta > 0 and not ls.discrete:
+            poles, exact = exact_delay_poles(ls, poles)
     H = _tf_data(ls.H, var, "T" if closed else "G",
                  theta if (theta > 0 and not ls.discrete and not closed) else 0.0)
     if theta > 0 and not ls.discrete and closed:
@@ -239,7 +246,7 @@ def _analyse(sim: Any, full: control.StateSpace, point: OperatingPoint,
     hidden_unstable = hidden[[stability(np.array([h]), ls.dt) == "unstable" for h in hidden]] \
         if hidden.size else hidden
     stab = "unstable" if hidden_unstable.size else shown_stab
-    rows = pole_table(poles, ls.dt)
+    rows = pole_table(poles, ls.dt, exact)
     integrating = any(abs(p) < 1e-9 if not ls.discrete else abs(p - 1) < 1e-9 for p in poles)
     dc: float | None = None
     if not integrating:
@@ -270,9 +277,11 @@ def _analyse(sim: Any, full: control.StateSpace, point: OperatingPoint,
         "hidden_poles": pole_table(hidden, ls.dt),
         "hidden_unstable": _cx(hidden_unstable),
         "dominant_time_constant": dominant_time_constant(rows),
-        "dc_gain": dc,
+        # An unstable system has no steady state to have a DC gain or a bandwidth of.
+        "dc_gain": dc if stab != "unstable" else None,
         "dc_gain_unit": "" if closed else _ratio_unit(pv_var.unit, mv_var.unit),
-        "bandwidth": bw,
+        "bandwidth": bw if stab != "unstable" else None,
+        "dead_time": theta if not ls.discrete else 0.0,
         **figures,
         "steady_state_error": (1.0 - dc) if (closed and dc is not None
                                              and shown_stab == "stable") else None,
@@ -379,26 +388,35 @@ def _fmt(v: float | None, unit: str = "", digits: int = 4) -> str:
 def summary_lines(s: dict[str, Any], closed: bool, pv: str, mv: str) -> list[str]:
     """The summary in words, one sentence a line (the tab and ``vcl analyse`` print these)."""
     what = "The closed loop" if closed else "The plant"
-    n = len(s["poles"])
-    lines = [f"{what} is {s['stability']} ({n} pole{'s' if n != 1 else ''})."]
+    rows = s["poles"]
+    n = len(rows)
+    theta = s.get("dead_time") or 0.0
+    approx = sum(1 for p in rows if p.get("approximate"))
+    count = f"{n} pole{'s' if n != 1 else ''}"
+    if theta > 0 and not closed:
+        count += f" and a dead time of {theta:.4g} s"  # e^{-theta s} has no poles
+    elif approx:
+        count += (f": {n - approx} exact roots of the characteristic equation with the dead "
+                  f"time, {approx} only of its Padé approximation")
+    lines = [f"{what} is {s['stability']} ({count})."]
     grows = s.get("hidden_unstable") or []
     if grows:
         modes = _modes(np.array([complex(p["re"], p["im"]) for p in grows]))
         lines[0] = (f"{what} is unstable: {modes} {'grow' if len(grows) > 1 else 'grows'} "
-                    f"although {pv} does not show it ({n} pole{'s' if n != 1 else ''} seen, "
-                    f"{s['shown_stability']}).")
-    for p in s["poles"]:
+                    f"although {pv} does not show it ({count} seen, {s['shown_stability']}).")
+    for p in rows:
         z = f"{p['re']:.4g}" + (f" {'+' if p['im'] >= 0 else '-'} {abs(p['im']):.4g}j"
                                 if p["im"] else "")
-        lines.append(f"Pole {z}: damping {_fmt(p['damping'], '', 3)}, natural frequency "
+        kind = ""
+        if closed and theta > 0:
+            kind = " (Padé approximation)" if p.get("approximate") else " (exact)"
+        lines.append(f"Pole {z}{kind}: damping {_fmt(p['damping'], '', 3)}, natural frequency "
                      f"{_fmt(p['wn'], 'rad/s')}, time constant {_fmt(p['tau'], 's')}.")
     lines.append(f"Dominant time constant: {_fmt(s['dominant_time_constant'], 's')}.")
-    if s["dc_gain"] is None:
-        lines.append("DC gain: infinite (integrating)" if s["stability"] != "unstable" else
-                     "DC gain: none (unstable)")
-    else:
-        lines.append(f"DC gain: {_fmt(s['dc_gain'], s['dc_gain_unit'])}.")
-    lines.append(f"Bandwidth (-3 dB): {_fmt(s['bandwidth'], 'rad/s')}.")
+    if s["stability"] != "unstable":  # an unstable system has neither
+        lines.append("DC gain: infinite (integrating)." if s["dc_gain"] is None else
+                     f"DC gain: {_fmt(s['dc_gain'], s['dc_gain_unit'])}.")
+        lines.append(f"Bandwidth (-3 dB): {_fmt(s['bandwidth'], 'rad/s')}.")
     if s["settling_time"] is not None:
         rise = ("not resolved (within one sample)" if s["rise_time"] is None else
                 _fmt(s["rise_time"], "s"))
@@ -410,7 +428,10 @@ def summary_lines(s: dict[str, Any], closed: bool, pv: str, mv: str) -> list[str
     else:
         lines.append("Step response: no steady state, so no rise or settling time.")
     if closed and s["steady_state_error"] is not None:
-        lines.append(f"Steady-state error to a unit step: {100 * s['steady_state_error']:.3g} %.")
+        err = s["steady_state_error"]
+        # 1 - T(0) of a loop with integral action is round-off (1e-15), not an error.
+        text = "0" if abs(err) < 1e-9 else f"{100 * err:.3g}"
+        lines.append(f"Steady-state error to a unit step: {text} %.")
     m = s.get("margins")
     if closed and m:
         gm = ("infinite (the phase never crosses -180° where the loop has gain)"

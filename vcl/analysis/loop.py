@@ -234,6 +234,66 @@ class LoopSystem:
         return T[::stride], y[::stride]
 
 
+def _delay_loop_matrices(K: control.StateSpace, G: control.StateSpace) -> tuple[np.ndarray, ...]:
+    """The loop u = K (r - y), y = G w, w(t) = u(t - theta) as z' = A z + Bw w + Br r,
+    u = Cu z + Dur r + Duw w, y = Cy z + Dy w, with z = (controller states, plant states)."""
+    Ak, Bk, Ck, Dk = (np.asarray(M, dtype=float) for M in (K.A, K.B, K.C, K.D))
+    Ap, Bp, Cp, Dp = (np.asarray(M, dtype=float) for M in (G.A, G.B, G.C, G.D))
+    nk, npl, m = Ak.shape[0], Ap.shape[0], Bp.shape[1]
+    A = np.block([[Ak, -Bk @ Cp], [np.zeros((npl, nk)), Ap]])
+    Bw = np.vstack([-Bk @ Dp, Bp])
+    Br = np.vstack([Bk, np.zeros((npl, m))])
+    Cy = np.hstack([np.zeros((Cp.shape[0], nk)), Cp])
+    return A, Bw, Br, np.hstack([Ck, -Dk @ Cp]), Dk, -Dk @ Dp, Cy, Dp
+
+
+def exact_delay_poles(ls: LoopSystem, guesses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Roots of the closed loop's exact characteristic equation, from the Padé model's poles.
+
+    With the dead time exact the poles are the roots of det M(s) = 0,
+    M(s) = sI - A - Bw Q(s) Cu, Q(s) = e^{-theta s} (I - e^{-theta s} Duw)^{-1}: a
+    quasi-polynomial with infinitely many roots. Each Padé pole starts Newton's iteration on
+    it (d ln det M/ds = tr(M^{-1} M'), M' = I - Bw Q' Cu, Q' = -theta Q (I - e^{-theta s}
+    Duw)^{-1}); a pole is replaced by the root it converges to when that root is near it and
+    not already found. The slow, dominant poles converge; the fast ones that only model the
+    delay's phase stay as they were. Returns the poles and a mask of those that are exact.
+    """
+    K = _diag(control.ss(ls.controller), ls.n)
+    A, Bw, _, Cu, _, Duw, _, _ = _delay_loop_matrices(K, ls.G)
+    n, m = A.shape[0], Bw.shape[1]
+    eye_n, eye_m = np.eye(n), np.eye(m)
+    out = np.array(guesses, dtype=complex)
+    exact = np.zeros(out.size, dtype=bool)
+    # Slowest first, so that a fast start that wanders to a slow root finds it taken.
+    for k in sorted(range(out.size), key=lambda i: -out[i].real):
+        s0 = out[k]
+        s = s0
+        ok = False
+        for _ in range(60):
+            E = np.exp(-ls.theta * s)
+            R = np.linalg.inv(eye_m - E * Duw)
+            Q = E * R
+            M = s * eye_n - A - Bw @ Q @ Cu
+            dM = eye_n + ls.theta * (Bw @ (Q @ R) @ Cu)
+            try:
+                g = np.trace(np.linalg.solve(M, dM))
+            except np.linalg.LinAlgError:
+                ok = True  # M singular: s is a root to working precision
+                break
+            if not np.isfinite(g) or g == 0:
+                break
+            step = 1.0 / g
+            s = s - step
+            if abs(step) < 1e-12 * max(1.0, abs(s)):
+                ok = True
+                break
+        near = abs(s - s0) <= 0.25 * abs(s0) + 1e-9
+        fresh = not any(abs(s - out[j]) <= 1e-7 * max(1.0, abs(s)) for j in np.nonzero(exact)[0])
+        if ok and near and fresh and np.isfinite(s):
+            out[k], exact[k] = s, True
+    return out, exact
+
+
 def _delay_loop_step(K: control.StateSpace, G: control.StateSpace, n_delay: int, h: float,
                      steps: int, display: int) -> np.ndarray:
     """Step of the set point ``display`` of the loop u = K (r - y), y = G u(t - theta), with
@@ -246,14 +306,8 @@ def _delay_loop_step(K: control.StateSpace, G: control.StateSpace, n_delay: int,
     exponential of the augmented system. The only approximation is that interpolation: error
     O(h²), and none at all where u is linear in t.
     """
-    Ak, Bk, Ck, Dk = (np.asarray(M, dtype=float) for M in (K.A, K.B, K.C, K.D))
-    Ap, Bp, Cp, Dp = (np.asarray(M, dtype=float) for M in (G.A, G.B, G.C, G.D))
-    nk, npl, m = Ak.shape[0], Ap.shape[0], Bp.shape[1]
-    A = np.block([[Ak, -Bk @ Cp], [np.zeros((npl, nk)), Ap]])
-    Bw = np.vstack([-Bk @ Dp, Bp])
-    Br = np.vstack([Bk, np.zeros((npl, m))])
-    Cu, Dur, Duw = np.hstack([Ck, -Dk @ Cp]), Dk, -Dk @ Dp
-    n = nk + npl
+    A, Bw, Br, Cu, Dur, Duw, Cy_all, Dp = _delay_loop_matrices(K, G)
+    n, m = A.shape[0], Bw.shape[1]
     # exp(h [[A, B, 0], [0, 0, I/h], [0, 0, 0]]) = [[Phi, G0, G1], ...]: z(h) = Phi z(0)
     # + G0 v(0) + G1 (v(h) - v(0)) for a linear input v, here v = (w, r).
     B = np.hstack([Bw, Br])
@@ -266,7 +320,7 @@ def _delay_loop_step(K: control.StateSpace, G: control.StateSpace, n_delay: int,
     r = np.zeros(m)
     r[display] = 1.0
     drive = Gr0 @ r  # r is constant over every sample from t = 0 on
-    Cy, Dy = np.concatenate([np.zeros(nk), Cp[display]]), Dp[display]
+    Cy, Dy = Cy_all[display], Dp[display]
     z = np.zeros(n)
     # u at each sample, from the right and from the left (they differ where u jumps).
     u_right = np.zeros((steps + 1, m))
@@ -368,8 +422,10 @@ def build_loop(
             P = pade_ss(theta, PADE_ORDER)
             Grat = control.series(_diag(P, n), G)
             notes.append(f"dead time θ = {theta:g} s: exact in the Bode, Nyquist and Nichols "
-                         f"plots and the step response; poles, zeros and root locus use a Padé "
-                         f"approximation of order {PADE_ORDER}")
+                         f"plots and the step response; the root locus and the closed-loop "
+                         f"transfer function and zeros use a Padé approximation of order "
+                         f"{PADE_ORDER}, and the closed-loop poles are refined from it to exact "
+                         f"roots where Newton's method converges (the others are marked)")
     loop = None
     if closed and controller is not None:
         Kss = control.ss(controller)

@@ -23,20 +23,27 @@ def _as_s(p: complex, dt: float) -> complex:
     return complex(np.log(complex(p)) / dt)
 
 
-def pole_table(poles: np.ndarray, dt: float = 0.0) -> list[dict[str, Any]]:
+def pole_table(poles: np.ndarray, dt: float = 0.0,
+               exact: np.ndarray | None = None) -> list[dict[str, Any]]:
     """Each pole with damping ratio, natural frequency (rad/s) and time constant (s).
 
     Conjugate pairs are listed once each (both members), sorted by real part, slowest first.
-    The time constant of an unstable or integrating pole is None.
+    The time constant of an unstable or integrating pole is None. With a dead time in the loop,
+    ``exact`` marks the poles that are roots of the exact characteristic quasi-polynomial; each
+    row then says whether it is one (``approximate`` False) or a pole of the Padé model only
+    (True). Without a dead time every pole is exact.
     """
+    p_all = np.asarray(poles, dtype=complex)
+    flags = np.ones(p_all.size, bool) if exact is None else np.asarray(exact, dtype=bool)
     rows = []
-    for p in sorted(np.asarray(poles, dtype=complex), key=lambda q: (-q.real, q.imag)):
+    for p, ok in sorted(zip(p_all, flags, strict=True), key=lambda q: (-q[0].real, q[0].imag)):
         s = _as_s(p, dt)
         wn = abs(s)
         zeta = -s.real / wn if wn > 0 and math.isfinite(wn) else (1.0 if wn else None)
         tau = -1.0 / s.real if s.real < -BOUNDARY and math.isfinite(s.real) else None
         rows.append({"re": float(np.real(p)), "im": float(np.imag(p)), "damping": zeta,
-                     "wn": wn if math.isfinite(wn) else None, "tau": tau})
+                     "wn": wn if math.isfinite(wn) else None, "tau": tau,
+                     "approximate": not bool(ok)})
     return rows
 
 
