@@ -1,8 +1,9 @@
 """Does a PI² tuning make the ramp response of an FOPDT loop settle, and if not, why?
 
 Two questions with two tools. Whether the loop is stable is read from the closed-loop poles
-(python-control, the dead time as the Padé model the Analysis tab uses), so the tuning message
-and the Analysis tab agree. Whether the error has died out is read from a simulation of the unit
+(python-control on the Padé model, each pole then refined by Newton's method to the exact root
+of the quasi-polynomial it converges to, as the Analysis tab does), so the tuning message and the
+Analysis tab agree. Whether the error has died out is read from a simulation of the unit
 ramp over ``span``·max(tau, theta): a stable loop can be too slow for any horizon, and that is
 then said as such, not as instability.
 """
@@ -65,14 +66,34 @@ class Verdict:
 
 def closed_loop_poles(scheme: int, K: float, tau: float, theta: float,
                       values: dict[str, float]) -> np.ndarray:
-    """Poles of C G/(1 + C G) with G = K e^(-theta s)/(tau s + 1), the delay as Padé."""
+    """Poles of C G/(1 + C G) with G = K e^(-theta s)/(tau s + 1): those of the Padé model,
+    each refined by Newton's method to the root of the exact quasi-polynomial
+    s²(tau s + 1) + K e^(-theta s)(Kc s² + Ki1 s + Ki2) it converges to when that root is near
+    it (as the Analysis tab does), so the slowest mode is the exact one."""
     g = scheme1_gains(scheme, values)
     C = control.ss(control.tf([g.Kc, g.Ki1, g.Ki2], [1.0, 0.0, 0.0]))
     G = control.ss(control.tf([K], [tau, 1.0]))
     if theta > 0:
         G = G * pade_ss(theta)
     T = control.feedback(C * G, 1)
-    return np.linalg.eigvals(np.asarray(T.A))
+    poles = np.linalg.eigvals(np.asarray(T.A)).astype(complex)
+    if theta <= 0:
+        return poles
+    for k, s0 in enumerate(poles):
+        s = complex(s0)
+        for _ in range(60):
+            ex = K * np.exp(-theta * s)
+            n, dn = g.Kc * s * s + g.Ki1 * s + g.Ki2, 2 * g.Kc * s + g.Ki1
+            df = 3 * tau * s * s + 2 * s + ex * (dn - theta * n)
+            if df == 0 or not np.isfinite(df):
+                break
+            step = (s * s * (tau * s + 1) + ex * n) / df
+            s -= step
+            if abs(step) < 1e-12 * max(1.0, abs(s)):
+                if abs(s - s0) <= 0.25 * abs(s0) + 1e-12:
+                    poles[k] = s
+                break
+    return poles
 
 
 def ramp_verdict(scheme: int, K: float, tau: float, theta: float,
