@@ -23,8 +23,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         description="Start the virtual control lab. Open the printed address in a browser; "
         "each browser tab gets its own live simulation.",
     )
-    p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
-    p.add_argument("--port", type=int, default=8000, help="port to listen on (default 8000)")
+    # No argparse defaults: an option not given leaves the setting to VCL_HOST / VCL_PORT.
+    p.add_argument("--host", default=None,
+                   help="address to listen on (default: VCL_HOST, else 127.0.0.1)")
+    p.add_argument("--port", type=int, default=None,
+                   help="port to listen on (default: VCL_PORT, else 8000; 0 picks a free one)")
     add_plugins_option(p)
     p.add_argument("--lock", metavar="KEY=VALUE", action="append", default=[], help=LOCK_HELP)
     p.add_argument("--grace-period", type=float, default=None, metavar="SECONDS",
@@ -47,6 +50,9 @@ def _check_port_free(host: str, port: int) -> None:
     if port == 0:
         return
     with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as s:
+        # As the server binds: a port whose last server was killed a moment ago (connections in
+        # TIME_WAIT) is free for it, while one that another process listens on is not.
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             s.bind((host, port))
         except OSError as exc:
@@ -61,15 +67,22 @@ def run(args: argparse.Namespace) -> int:
 
     from ..settings import Locks, Settings
 
-    if not 0 <= args.port <= 65535:
+    if args.port is not None and not 0 <= args.port <= 65535:
         raise CommandError(f"--port {args.port}: must lie in 0..65535")
     for folder in args.plugins:
         if not folder.is_dir():
             raise CommandError(f"--plugins {folder}: no such folder")
     try:
-        locks = Locks.model_validate(parse_locks(args.lock))
-        fields: dict[str, object] = {"host": args.host, "port": args.port,
-                                     "plugins": list(args.plugins), "locks": locks}
+        # Only what was given on the command line: the rest comes from VCL_* variables.
+        fields: dict[str, object] = {}
+        if args.host is not None:
+            fields["host"] = args.host
+        if args.port is not None:
+            fields["port"] = args.port
+        if args.plugins:
+            fields["plugins"] = list(args.plugins)
+        if args.lock:
+            fields["locks"] = Locks.model_validate(parse_locks(args.lock))
         if args.grace_period is not None:
             fields["grace_period"] = args.grace_period
         settings = Settings(**fields)
@@ -78,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
         where = ".".join(str(p) for p in err["loc"])
         flag = "--lock " if where.startswith(tuple(Locks.model_fields)) else "--"
         raise CommandError(f"{flag}{where}: {err['msg']}") from None
-    _check_port_free(args.host, args.port)
+    _check_port_free(settings.host, settings.port)
     from ..web.server import serve
 
     result = serve(settings)

@@ -26,7 +26,7 @@ def _bind(host: str, port: int) -> socket.socket:
     except OSError:
         sock.close()
         raise
-    sock.listen(128)
+    sock.listen(2048)  # uvicorn's own backlog: a class that connects at once is not refused
     sock.set_inheritable(True)
     return sock
 
@@ -105,8 +105,9 @@ def serve(settings: object | None = None) -> int:
 
 def add_serve_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``python -m vcl.web.server`` (tests start the server this way)."""
-    parser.add_argument("--host", default="127.0.0.1")
-    parser.add_argument("--port", type=int, default=8000, help="0 lets the system choose")
+    parser.add_argument("--host", default=None, help="default: VCL_HOST, else 127.0.0.1")
+    parser.add_argument("--port", type=int, default=None,
+                        help="default: VCL_PORT, else 8000; 0 lets the system choose")
     parser.add_argument("--plugins", metavar="DIR", action="append", default=[], type=Path)
     parser.add_argument("--grace-period", type=float, default=None, metavar="SECONDS")
     parser.add_argument("--lock", metavar="KEY=VALUE", action="append", default=[],
@@ -117,8 +118,13 @@ def settings_from_args(args: argparse.Namespace) -> object:
     """A `Settings` from the options; anything not given comes from ``VCL_*`` variables."""
     from ..settings import Locks, Settings
 
-    fields: dict[str, object] = {"host": args.host, "port": args.port,
-                                 "plugins": list(args.plugins)}
+    fields: dict[str, object] = {}
+    if args.host is not None:
+        fields["host"] = args.host
+    if args.port is not None:
+        fields["port"] = args.port
+    if args.plugins:
+        fields["plugins"] = list(args.plugins)
     if args.grace_period is not None:
         fields["grace_period"] = args.grace_period
     if args.lock:
