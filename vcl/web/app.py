@@ -7,13 +7,13 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
-from fastapi.staticfiles import StaticFiles
 
 from .. import __version__
 from ..registry import Registry, default_registry
 from ..sessions import SessionManager
 from ..settings import Settings, get_settings
 from . import api, pages, websocket
+from .assets import Assets
 from .catalog import build_catalog
 from .limits import HeaderLimit
 from .paths import asset_folder
@@ -56,7 +56,7 @@ def create_app(settings: Settings | None = None, registry: Registry | None = Non
     app.include_router(api.router)
     app.include_router(websocket.router)
     # check_dir=False: a checkout without the page yet still serves the API and the websocket.
-    app.mount("/static", StaticFiles(directory=asset_folder("static"), check_dir=False),
+    app.mount("/static", Assets(directory=asset_folder("static"), check_dir=False),
               name="static")
     app.add_middleware(SecurityHeaders)
     app.add_middleware(HeaderLimit, max_bytes=settings.max_header_bytes)

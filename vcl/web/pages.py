@@ -6,10 +6,11 @@ import importlib
 from typing import Any
 
 from fastapi import APIRouter, HTTPException, Request
-from fastapi.responses import FileResponse, HTMLResponse, Response
+from fastapi.responses import HTMLResponse, Response
 from fastapi.templating import Jinja2Templates
 
 from ..settings import Settings
+from .assets import asset_response, gzip_page
 from .deps import CatalogDep, RegistryDep, SettingsDep
 from .paths import asset_folder, plotly_js
 
@@ -40,24 +41,28 @@ def index(request: Request, catalog: CatalogDep, settings: SettingsDep) -> Respo
         return HTMLResponse(_FALLBACK)
     context = {"catalog": catalog, "locks": settings.locks.active(),
                **_page_context(settings)}
-    return _templates.TemplateResponse(request, "index.html", context)
+    page = _templates.TemplateResponse(request, "index.html", context)
+    body, headers = gzip_page(bytes(page.body), request.headers)  # some 45 kB, 10 kB gzipped
+    return HTMLResponse(body, headers={**headers, "cache-control": "no-cache"})
 
 
 @router.get("/vendor/plotly.min.js", include_in_schema=False)
-def plotly() -> FileResponse:
+async def plotly(request: Request) -> Response:
     path = plotly_js()
     if path is None:
         raise HTTPException(404, "plotly is not installed")
-    return FileResponse(path, media_type="text/javascript",
-                        headers={"Cache-Control": "public, max-age=86400"})
+    # A day in the cache, then revalidated (304) against the installed file's ETag.
+    return await asset_response(path, request.headers, "text/javascript",
+                                "public, max-age=86400")
 
 
 @router.get("/modules/plant/{name}/animation.js", include_in_schema=False)
-def animation(name: str, registry: RegistryDep) -> Response:
+def animation(name: str, request: Request, registry: RegistryDep) -> Response:
     cls = registry.plants.get(name)
     if cls is None:
         raise HTTPException(404, f"unknown plant {name!r}")
     if cls.animation is None:
         raise HTTPException(404, f"the plant {name!r} has no animation (the page draws its "
                             "generic gauges)")
-    return Response(cls.animation, media_type="text/javascript")
+    body, headers = gzip_page(cls.animation.encode("utf-8"), request.headers)
+    return Response(body, media_type="text/javascript", headers=headers)
