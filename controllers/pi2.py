@@ -10,7 +10,7 @@ import casadi as ca
 import control
 import numpy as np
 
-from vcl import Action, ActionResult, Controller, LoopSignals, Parameter, register_controller
+from vcl import Action, ActionResult, Controller, Parameter, Signals, register_controller
 from vcl.model import require_ordered
 from vcl.tuning import correlations, schemes
 from vcl.tuning.itae import optimise
@@ -97,6 +97,7 @@ class PI2(Controller):
     title = "PI² (double integral)"
     summary = "Two integrators: follows a ramp set point without offset; Table 3-1 tuning."
     n_states = 2
+    gain_parameter = "Kc"
     parameters = (
         Parameter("scheme", "scheme", "", 3, 1, 4,
                   "1: Kc + Ki1/s + Ki2/s², 2: two PI in series, 3: two equal PI in series, "
@@ -138,8 +139,9 @@ class PI2(Controller):
         return int(self.params["scheme"])
 
     # -- the control law -------------------------------------------------------------------------
-    def _raw(self, xc, r, y, bias, p):
+    def _raw(self, xc, sig, p):
         """Unclipped outputs, and the integrands of both integrators, loop by loop."""
+        r, y, bias = sig.r, sig.y, sig.bias
         out, d1, d2, errors = [], [], [], []
         s = self.scheme
         for j in range(self.n_loops):
@@ -170,12 +172,12 @@ class PI2(Controller):
     def check_params(cls, params):
         require_ordered(params, "u_min", "u_max")
 
-    def output(self, xc, r, y, bias, p, dt):
-        raw, _, _, _ = self._raw(xc, r, y, bias, p)
+    def output(self, xc, sig, p, dt):
+        raw, _, _, _ = self._raw(xc, sig, p)
         return [ca.fmin(ca.fmax(u, p["u_min"]), p["u_max"]) for u in raw]
 
-    def deriv(self, xc, r, y, bias, p, dt):
-        raw, d1, d2, errors = self._raw(xc, r, y, bias, p)
+    def deriv(self, xc, sig, p, dt):
+        raw, d1, d2, errors = self._raw(xc, sig, p)
         sign = self._direction(p)
         out = []
         for u, a, b, e in zip(raw, d1, d2, errors, strict=True):
@@ -185,7 +187,7 @@ class PI2(Controller):
             out += [ca.if_else(winding, 0, a), ca.if_else(winding, 0, b)]
         return out
 
-    def initial_state(self, sig: LoopSignals, p, dt):
+    def initial_state(self, sig: Signals, p, dt):
         e = np.asarray(sig.r, dtype=float) - np.asarray(sig.y, dtype=float)
         bias = np.array(sig.bias, dtype=float)
         xc = np.zeros(2 * self.n_loops)

@@ -6,7 +6,7 @@ import casadi as ca
 import control
 import numpy as np
 
-from vcl import Controller, LoopSignals, Parameter, register_controller
+from vcl import Controller, Parameter, Signals, register_controller
 from vcl.model import require_ordered
 
 DOC = r"""
@@ -49,6 +49,7 @@ class PID(Controller):
     title = "PID"
     summary = "Proportional-integral-derivative control, ISA form, with filter and anti-windup."
     n_states = 2  # integral of e, filtered error e_f
+    gain_parameter = "Kc"
     parameters = (
         Parameter("Kc", "Kc", "", 1.0, -1e4, 1e4, "Controller gain (MV units per PV unit)"),
         Parameter("tau_i", "tau_i", "s", 1.0, 1e-4, 1e4, "Integral time", log=True),
@@ -68,8 +69,9 @@ class PID(Controller):
     def _tau_f(p, dt):
         return ca.fmax(p["tau_d"] / p["N"], 2 * dt)
 
-    def _raw(self, xc, r, y, bias, p, dt):
+    def _raw(self, xc, sig, p, dt):
         """Unclipped output, the error and d(e_f)/dt for every loop."""
+        r, y, bias = sig.r, sig.y, sig.bias
         out, errors, defs = [], [], []
         for j in range(self.n_loops):
             integ, ef = xc[2 * j], xc[2 * j + 1]
@@ -87,12 +89,12 @@ class PID(Controller):
     def check_params(cls, params):
         require_ordered(params, "u_min", "u_max")
 
-    def output(self, xc, r, y, bias, p, dt):
-        raw, _, _ = self._raw(xc, r, y, bias, p, dt)
+    def output(self, xc, sig, p, dt):
+        raw, _, _ = self._raw(xc, sig, p, dt)
         return [ca.fmin(ca.fmax(u, p["u_min"]), p["u_max"]) for u in raw]
 
-    def deriv(self, xc, r, y, bias, p, dt):
-        raw, errors, defs = self._raw(xc, r, y, bias, p, dt)
+    def deriv(self, xc, sig, p, dt):
+        raw, errors, defs = self._raw(xc, sig, p, dt)
         out = []
         for u, e, def_dt in zip(raw, errors, defs, strict=True):
             # Conditional integration: hold the integral while clipped and pushed further out.
@@ -103,7 +105,7 @@ class PID(Controller):
             out += [ca.if_else(winding, 0, e) * p["integral"], def_dt]
         return out
 
-    def initial_state(self, sig: LoopSignals, p, dt):
+    def initial_state(self, sig: Signals, p, dt):
         e = sig.r - sig.y
         integ = np.zeros(self.n_loops)
         bias = np.array(sig.bias, dtype=float)

@@ -158,13 +158,19 @@ class LabClient:
 
     def request(self, msg: dict[str, Any], kind: str = "state",
                 timeout: float = 10.0) -> dict[str, Any]:
-        """Send ``msg`` and return the next reply of type ``kind`` (or raise on an error)."""
+        """Send ``msg`` and return the next reply of type ``kind`` (or raise on an error).
+
+        A state that says the session is still preparing (a structure compiling in a worker)
+        is not the answer yet: the one after it is.
+        """
         self.send(msg)
         deadline = time.monotonic() + timeout
         while True:
             reply = self.recv(max(0.01, deadline - time.monotonic()))
             if reply["type"] == "error" and kind != "error":
                 raise AssertionError(f"{msg} was refused: {reply}")
+            if reply["type"] == "state" and reply.get("preparing") and kind == "state":
+                continue
             if reply["type"] == kind:
                 return reply
 

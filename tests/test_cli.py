@@ -116,8 +116,8 @@ def test_a_name_both_modules_have_must_be_qualified(tmp_path, capsys):
             doc = "u = bias + e"
             parameters = (Parameter("tau", "tau", "s", 1.0, 0.1, 10.0),)
 
-            def output(self, xc, r, y, bias, p, dt):
-                return [bias[j] + (r[j] - y[j]) for j in range(self.n_loops)]
+            def output(self, xc, sig, p, dt):
+                return [sig.bias[j] + (sig.r[j] - sig.y[j]) for j in range(self.n_loops)]
 
             def initial_state(self, sig, p, dt):
                 return np.zeros(0), np.asarray(sig.u) - (sig.r - sig.y)

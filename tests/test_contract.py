@@ -25,7 +25,7 @@ def short_run(plant_cls, ctrl_cls) -> Simulation:
     sim = Simulation(plant_cls(), ctrl_cls(), EngineSettings())
     sim.advance(200)
     for _, pv in sim.loops:
-        y = sim.loop_signals().y[[p for _, p in sim.loops].index(pv)]
+        y = sim.controller_signals().y[[p for _, p in sim.loops].index(pv)]
         sim.set_signal(f"setpoint:{pv}", Signal("constant", offset=float(y)))
     sim.set_mode("auto")
     sim.advance(300)

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from tests._helpers import test_registry
-from vcl.controller import LoopSignals
-from vcl.engine import Simulation
+from vcl.controller import Signals
+from vcl.engine import EngineSettings, Simulation
 from vcl.signals import Signal
 from vcl.tuning import schemes
 
@@ -21,10 +21,10 @@ SLOPE = 0.2
 
 
 def _ramp_run(controller, seconds: float = 120.0) -> np.ndarray:
-    sim = Simulation(FOPDT(PLANT), controller)
+    sim = Simulation(FOPDT(PLANT), controller,
+                     EngineSettings(dt=0.01, period_steps=50, record_every=10))
     sim.set_mode("auto")
     sim.set_signal("setpoint:y", Signal(kind="ramp", amplitude=SLOPE))
-    sim.settings = type(sim.settings)(dt=0.01, period_steps=50, record_every=10)
     rows = sim.advance(int(seconds / 0.01))
     return rows[:, sim.history.columns.index("e")]
 
@@ -126,7 +126,7 @@ def test_anti_windup_holds_the_integrators():
 
 def test_initial_state_gives_the_applied_output():
     ctrl = PI2({"scheme": 2, "Kc": 2.0, "tau_i1": 3.0, "tau_i2": 7.0})
-    sig = LoopSignals(np.array([1.0]), np.array([0.4]), np.array([2.5]), np.array([0.1]))
+    sig = Signals(r=np.array([1.0]), y=np.array([0.4]), u=np.array([2.5]), bias=np.array([0.1]))
     xc, bias = ctrl.initial_state(sig, ctrl.params, 0.001)
     e = 0.6
     assert bias[0] + 2.0 * (e + xc[0] / 3.0) + xc[1] / 7.0 == pytest.approx(2.5)
@@ -244,8 +244,8 @@ CONVERSIONS = [
 
 
 def _ramp_sim(params) -> Simulation:
-    sim = Simulation(FOPDT({"K": 1.0, "tau": 10.0, "theta": 2.5}), PI2(params))
-    sim.settings = type(sim.settings)(dt=0.01, period_steps=50, record_every=1)
+    sim = Simulation(FOPDT({"K": 1.0, "tau": 10.0, "theta": 2.5}), PI2(params),
+                     EngineSettings(dt=0.01, period_steps=50, record_every=1))
     sim.set_mode("auto")
     sim.set_signal("setpoint:y", Signal(kind="ramp", amplitude=1.0))
     return sim

@@ -133,7 +133,7 @@ def jump_at(sim: Simulation, t_switch: float) -> float:
 def test_manual_to_auto_and_back_leave_no_jump_in_the_mv():
     sim, _ = dc_motor_sim()
     sim.advance(1000)
-    e_before = 1.0 - sim.loop_signals().y[0]
+    e_before = 1.0 - sim.controller_signals().y[0]
     assert 2.0 * e_before > 1.0  # a non-bumpless switch would jump by more than 1 V
     t1 = sim.t
     sim.set_mode("auto")

@@ -104,8 +104,8 @@ def installed_dist(tmp_path, monkeypatch):
             doc = "u = bias + k e"
             parameters = (Parameter("k", "k", "", 1.0, 0.0, 10.0),)
 
-            def output(self, xc, r, y, bias, p, dt):
-                return [bias[j] + p["k"] * (r[j] - y[j]) for j in range(self.n_loops)]
+            def output(self, xc, sig, p, dt):
+                return [sig.bias[j] + p["k"] * (sig.r[j] - sig.y[j]) for j in range(self.n_loops)]
 
             def initial_state(self, sig, p, dt):
                 return np.zeros(0), np.asarray(sig.u) - p["k"] * (sig.r - sig.y)

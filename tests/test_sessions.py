@@ -346,8 +346,8 @@ ACTION_PLUGIN = textwrap.dedent(r'''
         parameters = (Parameter("Kc", "Kc", "", 1.0, -100.0, 100.0, "Gain"),)
         actions = (Action("double", "Double Kc", "Doubles the gain"),)
 
-        def output(self, xc, r, y, bias, p, dt):
-            return [bias[j] + p["Kc"] * (r[j] - y[j]) for j in range(self.n_loops)]
+        def output(self, xc, sig, p, dt):
+            return [sig.bias[j] + p["Kc"] * (sig.r[j] - sig.y[j]) for j in range(self.n_loops)]
 
         def initial_state(self, sig, p, dt):
             import numpy as np

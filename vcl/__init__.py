@@ -4,7 +4,7 @@ The framework (this package) knows no particular plant or controller: modules in
 ``controllers/`` (or a third party's) declare themselves with the classes exported here.
 """
 
-from .controller import Action, ActionResult, Controller, LoopSignals
+from .controller import Action, ActionResult, Controller, ControlStructure, Signals
 from .model import Parameter, ParameterError, Variable
 from .plant import Plant
 from .registry import read_asset, register_controller, register_plant
@@ -13,10 +13,11 @@ __all__ = [
     "Action",
     "ActionResult",
     "Controller",
-    "LoopSignals",
+    "ControlStructure",
     "Parameter",
     "ParameterError",
     "Plant",
+    "Signals",
     "Variable",
     "read_asset",
     "register_controller",

@@ -11,7 +11,7 @@ import re
 import casadi as ca
 import numpy as np
 
-from .controller import Controller, LoopSignals
+from .controller import Controller, ControlStructure, Signals
 from .model import Parameter, Variable
 from .plant import Plant
 
@@ -111,34 +111,76 @@ def check_plant(cls: type[Plant]) -> None:
              "animation must be JavaScript source text or None")
 
 
+class _ProbePlant(Plant):
+    """``n`` first-order lags (``u_j -> y_j``): the plant a controller is checked against."""
+
+    name, title, doc = "contract_probe", "Contract probe", "n first-order lags."
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+        super().__init__()
+
+    def build(self) -> None:
+        n = self.n
+        self.states = tuple(Variable(f"y{j}", f"y{j}", "", "#1f77b4", "state") for j in range(n))
+        self.inputs = tuple(Variable(f"u{j}", f"u{j}", "", "#d62728", "mv") for j in range(n))
+        self.outputs = self.states
+        self.pairings = {f"u{j}": (f"y{j}",) for j in range(n)}
+
+    def f(self, t, x, u, d, p):
+        return [u[j] - x[j] for j in range(self.n)]
+
+
 def check_controller(cls: type[Controller]) -> None:
-    """Raise `ContractError` unless ``cls`` is a usable controller (checked on 1 and 2 loops)."""
+    """Raise `ContractError` unless ``cls`` is a usable controller.
+
+    Built for a probe plant of 1 and then 2 loops (a structural change), it is run on canned
+    signals: a continuous law's `output` and `deriv` symbolically, a sampled one's `reset` and
+    `step`; either way the first output must equal the MVs it takes over from (bumpless).
+    """
     _check_common(cls)
+    rng = np.random.default_rng(0)
+    dt = 1e-3
     for n in (1, 2):
-        ctrl = cls(n_loops=n)
+        plant = _ProbePlant(n)
+        structure = ControlStructure.from_pairs(plant.default_pairing())
+        try:
+            ctrl = cls(plant=plant, structure=structure)
+        except Exception as exc:  # noqa: BLE001 - any failure is the module's, and named
+            raise ContractError(f"build for {n} loop(s) failed: {exc}") from None
+        _check_parameters(tuple(ctrl.parameters))
+        canned = Signals(r=rng.normal(size=n), y=rng.normal(size=n), bias=np.zeros(n),
+                         outputs=rng.normal(size=n), d=np.zeros(0), x=None,
+                         u=rng.normal(size=n), preview=None, t=0.0)
+        canned.outputs = canned.y.copy()
         if ctrl.sampled:
             ts = ctrl.sample_time(ctrl.params)
             _require(ts > 0, "sample_time must be positive")
+            _require(ctrl.preview >= 1, "preview must be at least 1")
+            canned.preview = np.tile(canned.r, (ctrl.preview, 1))
+            ctrl.reset(canned)
+            u = np.asarray(ctrl.step(canned), dtype=float).ravel()
+            _require(u.shape == (n,), f"step gives {u.size} values for {n} MVs")
+            _require(bool(np.all(np.isfinite(u))), f"step gives a non-finite output {u}")
+            _require(np.allclose(u, canned.u, atol=1e-9),
+                     f"not bumpless: the first step after reset gives {u}, not {canned.u}")
             continue
-        nxc = ctrl.n_states * n
+        nxc = ctrl.nx
         xc, r, y, bias = (ca.SX.sym(k, m) for k, m in
                           (("xc", nxc), ("r", n), ("y", n), ("b", n)))
         p = {q.name: ca.SX.sym(q.name) for q in ctrl.parameters}
-        dt = 1e-3
-        u = ctrl.output(xc, r, y, bias, p, dt)
+        sym = Signals(r=r, y=y, bias=bias, outputs=y, d=ca.SX(0, 1), x=None)
+        u = ctrl.output(xc, sym, p, dt)
         u = ca.vertcat(*u) if isinstance(u, list | tuple) else u
-        dxc = ctrl.deriv(xc, r, y, bias, p, dt)
+        dxc = ctrl.deriv(xc, sym, p, dt)
         dxc = ca.vertcat(*dxc) if isinstance(dxc, list | tuple) else dxc
-        _require(u.shape == (n, 1), f"output gives {u.shape[0]} values for {n} loops")
+        _require(u.shape == (n, 1), f"output gives {u.shape[0]} values for {n} MVs")
         _require(dxc.numel() == nxc, f"deriv gives {dxc.numel()} values for {nxc} states")
         fn = ca.Function("c", [xc, r, y, bias, *p.values()], [u])
-        rng = np.random.default_rng(0)
-        sig = LoopSignals(rng.normal(size=n), rng.normal(size=n), rng.normal(size=n),
-                          np.zeros(n))
-        x0, b0 = ctrl.initial_state(sig, ctrl.params, dt)
+        x0, b0 = ctrl.initial_state(canned, ctrl.params, dt)
         x0 = np.asarray(x0, dtype=float)
         _require(x0.shape == (nxc,), "initial_state returns a state of the wrong length")
-        got = np.asarray(fn(x0, sig.r, sig.y, np.asarray(b0, dtype=float),
+        got = np.asarray(fn(x0, canned.r, canned.y, np.asarray(b0, dtype=float),
                             *ctrl.param_vector())).ravel()
-        _require(np.allclose(got, sig.u, atol=1e-9),
-                 f"not bumpless: after initial_state the output is {got}, not {sig.u}")
+        _require(np.allclose(got, canned.u, atol=1e-9),
+                 f"not bumpless: after initial_state the output is {got}, not {canned.u}")

@@ -12,31 +12,49 @@ Layout of one step's inputs:
 
 ``z``      [x; xc]
 ``t``      time at the start of the step
-``S``      for each RK stage: [r (loops), u_manual (MVs), d (disturbances), u_delayed (MVs, only
+``S``      for each RK stage: [r (CVs), u_manual (MVs), d (disturbances), u_delayed (MVs, only
            for a plant with dead time)] stacked stage after stage
 ``p``      [plant parameters; controller parameters]
-``bias``   one per loop
+``bias``   one per MV the controller drives
 
 and its outputs: the next ``z`` and, at the start of the step, ``[u (MVs); y (outputs)]``.
 """
 
 from __future__ import annotations
 
+import threading
 from collections import OrderedDict
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from .controller import Controller
+from .controller import Controller, Signals
 from .plant import Plant
 from .solvers import ButcherTable, explicit_rk_step
 
-__all__ = ["Layout", "StepProgram", "compile_program", "BLOW_UP"]
+__all__ = ["Layout", "StepProgram", "compile_program", "chunk_shapes", "BLOW_UP", "PACKED_MAX"]
 
 #: A state beyond this magnitude counts as a diverging run.
 BLOW_UP = 1e9
+
+#: Packed (period-long) functions kept per compiled program, least recently used dropped. The
+#: engine's chunks come in a fixed set of shapes (`vcl.engine.chunk_length`: 13 at the
+#: defaults), so this bound is a safety net; each packed function of the DC motor costs some
+#: 0.4 MB.
+PACKED_MAX = 32
+
+
+def chunk_shapes(period: int, every: int) -> list[tuple[int, tuple[int, int]]]:
+    """``(n, (first, every))`` of every chunk `vcl.engine.chunk_length` can cut."""
+    shapes = [(n, (0, every)) for n in range(every, period + 1, every)]
+    m = 1
+    while m < every:
+        shapes += [(m, (0, every)), (m, (m, every))]  # on the record grid, or off it
+        m *= 2
+    return shapes
 
 
 def _col(v: Any) -> ca.SX:
@@ -79,7 +97,8 @@ class StepProgram:
     dt: float
     c: tuple[float, ...]
     _repeats: dict[int, ca.Function] = field(default_factory=dict)
-    _packed: dict[tuple, ca.Function] = field(default_factory=dict)
+    _packed: OrderedDict[tuple, ca.Function] = field(default_factory=OrderedDict)
+    _lock: threading.Lock = field(default_factory=threading.Lock)
 
     @property
     def sub(self) -> int:
@@ -89,10 +108,20 @@ class StepProgram:
                 return m
         raise NotImplementedError("RK nodes that are not multiples of 1/2, 1/3 or 1/4")
 
-    def grid_times(self, t0: float, n: int) -> np.ndarray:
-        """The instants at which `run` needs the stage inputs, shape (sub * n + 1,)."""
+    def grid_times(self, k0: int, n: int) -> np.ndarray:
+        """The instants at which `run` needs the stage inputs from step ``k0``, shape
+        (sub * n + 1,): whole multiples of ``dt / sub``, never a running sum, so a signal
+        that steps at 0.5 s is seen at 0.5 s."""
         m = self.sub
-        return t0 + self.dt * (np.arange(m * n + 1) / m)
+        return (m * k0 + np.arange(m * n + 1)) * self.dt / m
+
+    def warm(self, shapes: list[tuple[int, tuple[int, int]]]) -> None:
+        """Build the packed functions of ``shapes`` for fully varying inputs (in a worker),
+        the variant every chunk can fall back on."""
+        every = (True,) * self.layout.width
+        # A plant with dead time runs every chunk in full (`run`): its record comes later.
+        for key in dict.fromkeys((n, None if self.layout.delayed else rec) for n, rec in shapes):
+            self._packed_fn(key[0], every, key[1])
 
     def repeated(self, n: int) -> ca.Function:
         """``n`` steps: (z0, t (1, n), S (W*stages, n), p, bias) -> (z (nz, n), rec (nu+ny, n))."""
@@ -139,16 +168,45 @@ class StepProgram:
         # Rows of the grid that are constant over the chunk (a constant set point, a zero
         # disturbance, the bias) travel as one number each instead of 2n + 1.
         varying = tuple(bool(v) for v in (grid.min(axis=1) != grid.max(axis=1)))
-        key = (n, varying, record)
-        fn = self._packed.get(key)
+        fn = self._ready(n, varying, record)
         if fn is None:
-            fn = self._pack(n, varying, record)
-            self._packed[key] = fn
+            # Not packed yet for this pattern of constant rows: run the fully varying variant
+            # (warmed by `warm`, always correct, a little slower) and pack this one in the
+            # background, so that the event loop never waits for a compile.
+            fallback = self._ready(n, (True,) * len(varying), record)
+            if fallback is None:
+                fn = self._packed_fn(n, varying, record)
+            else:
+                _BACKGROUND.submit(self._packed_fn, n, varying, record)
+                fn, varying = fallback, (True,) * len(varying)
         rows = np.array(varying)
         # Each argument crossing into CasADi has a fixed cost larger than the arithmetic of a
         # few steps: everything goes in as one column.
         arg = np.concatenate([z0, p, bias, [t0], grid[~rows, 0], grid[rows].ravel(order="F")])
         return np.array(fn(arg).nonzeros())
+
+    def _ready(self, n: int, varying: tuple[bool, ...], record: tuple[int, int] | None
+               ) -> ca.Function | None:
+        with self._lock:
+            fn = self._packed.get((n, varying, record))
+            if fn is not None:
+                self._packed.move_to_end((n, varying, record))
+            return fn
+
+    def _packed_fn(self, n: int, varying: tuple[bool, ...], record: tuple[int, int] | None
+                   ) -> ca.Function:
+        key = (n, varying, record)
+        with self._lock:
+            fn = self._packed.get(key)
+            if fn is not None:
+                self._packed.move_to_end(key)
+                return fn
+        fn = self._pack(n, varying, record)
+        with self._lock:
+            self._packed[key] = fn
+            while len(self._packed) > PACKED_MAX:
+                self._packed.popitem(last=False)
+        return fn
 
     def _pack(self, n: int, varying: tuple[bool, ...], record: tuple[int, int] | None
               ) -> ca.Function:
@@ -193,14 +251,19 @@ class StepProgram:
         return ca.Function(f"recorded{n}", [arg], [out]).expand()
 
 
+#: Packs the variants `StepProgram._call` found missing, one at a time, off the event loop.
+_BACKGROUND = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vcl-pack")
+
 _CACHE: OrderedDict[tuple, StepProgram] = OrderedDict()
 _CACHE_SIZE = 64
+_CACHE_LOCK = threading.Lock()
 
 
 def compile_program(
     plant: Plant,
     controller: Controller,
-    loops: tuple[tuple[int, int], ...],
+    mv_idx: tuple[int, ...],
+    cv_idx: tuple[int, ...],
     auto: bool,
     delayed: bool,
     dt: float,
@@ -208,35 +271,44 @@ def compile_program(
 ) -> StepProgram:
     """The compiled step for this structure, from the shared cache when possible.
 
-    ``loops`` holds ``(mv index, output index)`` per loop; ``auto`` is True when a continuous
-    controller drives the loops (a sampled one is applied through ``u_manual``).
+    ``mv_idx`` and ``cv_idx`` are the plant's inputs the controller drives and the outputs it
+    controls; ``auto`` is True when a continuous controller drives them (a sampled one is
+    applied through ``u_manual``). The cache key holds everything the program depends on,
+    the numerical settings included. Safe to call from worker threads.
     """
     key = (
         type(plant),
         plant.structure_key(),
         type(controller),
         controller.structure_key(),
-        loops,
+        tuple(p.name for p in controller.parameters),
+        controller.nx,
+        mv_idx,
+        cv_idx,
         auto,
         delayed,
         dt,
         table.name,
+        table.c,
     )
-    prog = _CACHE.get(key)
-    if prog is not None:
-        _CACHE.move_to_end(key)
-        return prog
-    prog = _build(plant, controller, loops, auto, delayed, dt, table)
-    _CACHE[key] = prog
-    if len(_CACHE) > _CACHE_SIZE:
-        _CACHE.popitem(last=False)
+    with _CACHE_LOCK:
+        prog = _CACHE.get(key)
+        if prog is not None:
+            _CACHE.move_to_end(key)
+            return prog
+    prog = _build(plant, controller, mv_idx, cv_idx, auto, delayed, dt, table)
+    with _CACHE_LOCK:
+        prog = _CACHE.setdefault(key, prog)
+        if len(_CACHE) > _CACHE_SIZE:
+            _CACHE.popitem(last=False)
     return prog
 
 
 def _build(
     plant: Plant,
     controller: Controller,
-    loops: tuple[tuple[int, int], ...],
+    mv_idx: tuple[int, ...],
+    cv_idx: tuple[int, ...],
     auto: bool,
     delayed: bool,
     dt: float,
@@ -248,9 +320,9 @@ def _build(
         len(plant.outputs),
         len(plant.disturbances),
     )
-    nl = len(loops)
-    nxc = 0 if controller.sampled else controller.n_states * nl
-    lay = Layout(nx, nxc, nl, nu, ny, nd, delayed)
+    ncv, nmv = len(cv_idx), len(mv_idx)
+    nxc = 0 if controller.sampled else controller.nx
+    lay = Layout(nx, nxc, ncv, nu, ny, nd, delayed)
     W = lay.width
 
     pp = plant.symbols()
@@ -259,24 +331,27 @@ def _build(
     z = ca.SX.sym("z", nx + nxc)
     t = ca.SX.sym("t")
     S = ca.SX.sym("S", W * table.stages)
-    bias = ca.SX.sym("bias", nl)
-    mv_idx = [m for m, _ in loops]
-    pv_idx = [y for _, y in loops]
+    bias = ca.SX.sym("bias", nmv)
+    measured = [j for j, v in enumerate(plant.disturbances) if v.measured]
 
     def stage_signals(i: int, zi: ca.SX) -> tuple[ca.SX, ...]:
         base = i * W
-        r = S[base : base + nl]
-        um = S[base + nl : base + nl + nu]
-        d = S[base + nl + nu : base + nl + nu + nd]
-        ud = S[base + nl + nu + nd : base + W] if delayed else None
+        r = S[base : base + ncv]
+        um = S[base + ncv : base + ncv + nu]
+        d = S[base + ncv + nu : base + ncv + nu + nd]
+        ud = S[base + ncv + nu + nd : base + W] if delayed else None
         ti = t + table.c[i] * dt
         x, xc = zi[:nx], zi[nx:]
         y = _col(plant.h(ti, x, um, d, pp))
-        ypv = ca.vertcat(*[y[j] for j in pv_idx]) if nl else ca.SX(0, 1)
-        if auto and nl:
-            uc = _col(controller.output(xc, r, ypv, bias, pc, dt))
+        if auto and nmv:
+            sig = Signals(
+                r=r, y=ca.vertcat(*[y[j] for j in cv_idx]), bias=bias, outputs=y,
+                d=ca.vertcat(*[d[j] for j in measured]) if measured else ca.SX(0, 1),
+                x=x if plant.measurable_state else None, t=0.0,
+            )
+            uc = _col(controller.output(xc, sig, pc, dt))
             u = ca.vertcat(*[uc[mv_idx.index(m)] if m in mv_idx else um[m] for m in range(nu)])
-            dxc = _col(controller.deriv(xc, r, ypv, bias, pc, dt)) if nxc else ca.SX(0, 1)
+            dxc = _col(controller.deriv(xc, sig, pc, dt)) if nxc else ca.SX(0, 1)
         else:
             u = um
             dxc = ca.SX.zeros(nxc)  # a controller in Manual holds its state

@@ -1,15 +1,25 @@
 """The controller contract.
 
-A controller acts on ``n`` loops at once (one per manipulated variable paired with a process
-variable). Two kinds exist (seed 2.3.6):
+A controller owns a `ControlStructure`: the manipulated variables (MVs) it drives and the
+controlled variables (CVs) it gives set points to, not necessarily as many of one as of the
+other. The one-PV-per-MV pairing of chapter 2 is its decentralised special case (``decentralised =
+True``: MV ``j`` is driven from CV ``j`` alone, as PID and PI² do on the two tanks).
+
+A controller sees, through `Signals`, the set points of its CVs (a sampled one also their preview
+``r(t + k Ts)``: the signal generators are functions of time), the CVs, every plant output, the
+plant state where the plant declares it measurable, the measured disturbances, and the MVs
+applied last. Two kinds exist (seed 2.3.6):
 
 * continuous (``sampled = False``): its states ``xc`` integrate together with the plant's in the
-  same RK4 step. It provides symbolic `deriv` and `output`, written like a plant's equations.
+  same RK step. It provides symbolic `deriv` and `output`, written like a plant's equations.
 * sampled (``sampled = True``): it runs in Python every `sample_time` seconds through `step`, and
   its output is held between samples (zero-order hold). MPC is of this kind.
 
-Both give `initial_state` for bumpless transfer: the state for which the controller's output
-equals the manipulated variable being applied at the moment of the switch.
+Build, then update (acados' split): `build` runs when the controller is made for a plant and a
+structure, and again on any structural change of either (sizes, horizons, a model); live
+parameters change without a rebuild, and `plant_changed` tells the controller that a live plant
+parameter did. Both kinds give `initial_state` (or `reset`) for bumpless transfer: the state for
+which the output equals the MVs being applied at the moment of the switch.
 """
 
 from __future__ import annotations
@@ -22,9 +32,34 @@ import numpy as np
 
 from .model import Parameter, defaults, validate_params
 
-__all__ = ["Controller", "LoopSignals", "Action", "ActionResult"]
+__all__ = ["Controller", "ControlStructure", "Signals", "Action", "ActionResult"]
 
 Sym = Any
+
+
+@dataclass(frozen=True)
+class ControlStructure:
+    """The MVs a controller drives and the CVs it controls (names of plant variables).
+
+    For a decentralised controller the two have the same length and MV ``j`` is paired with CV
+    ``j``; a multivariable one may have more or fewer CVs than MVs.
+    """
+
+    mvs: tuple[str, ...]
+    cvs: tuple[str, ...]
+
+    @classmethod
+    def from_pairs(cls, pairs: tuple[tuple[str, str], ...]) -> ControlStructure:
+        return cls(tuple(m for m, _ in pairs), tuple(c for _, c in pairs))
+
+    @property
+    def pairs(self) -> tuple[tuple[str, str], ...]:
+        """``(mv, cv)`` per loop; only meaningful for a square structure."""
+        return tuple(zip(self.mvs, self.cvs, strict=False))
+
+    @property
+    def square(self) -> bool:
+        return len(self.mvs) == len(self.cvs)
 
 
 @dataclass(frozen=True)
@@ -45,18 +80,48 @@ class ActionResult:
     details: dict[str, Any] = field(default_factory=dict)
 
 
-class LoopSignals:
-    """Numeric values of one instant, one entry per loop: set point, PV, MV and bias."""
+@dataclass
+class Signals:
+    """What a controller sees at one instant: CasADi symbols inside `Controller.output` and
+    `Controller.deriv`, numbers in `initial_state`, `reset` and `step`.
 
-    __slots__ = ("r", "y", "u", "bias", "xc")
+    Attributes
+    ----------
+    r, y
+        Set points and values of the CVs, one entry per CV.
+    bias
+        One per MV: the manual output, where the controller starts from.
+    outputs
+        Every plant output, in the plant's order.
+    d
+        The measured disturbances, in the plant's order.
+    x
+        The plant state, where the plant declares it measurable (``Plant.measurable_state``);
+        None otherwise.
+    u
+        The MVs applied now (numeric only): at a take-over, the ones to continue from; at a
+        sample, the ones held since the last.
+    preview
+        Set points over the controller's `preview` horizon, shape (preview, CVs): row ``k`` is
+        ``r(t + k Ts)`` (numeric, sampled controllers).
+    xc
+        The state of the controller being replaced when it is rebuilt with new structural
+        parameters (same class), so it can carry over what still means the same; None on
+        Manual -> Auto and when another controller takes over.
+    t
+        Time in seconds (numeric only).
+    """
 
-    def __init__(self, r: np.ndarray, y: np.ndarray, u: np.ndarray, bias: np.ndarray,
-                 xc: np.ndarray | None = None) -> None:
-        self.r, self.y, self.u, self.bias = r, y, u, bias
-        #: The state of the controller being replaced when it is rebuilt with new structural
-        #: parameters (same class), so that it can carry over what still means the same; None
-        #: on Manual -> Auto and when another controller takes over.
-        self.xc = xc
+    r: Any
+    y: Any
+    bias: Any
+    outputs: Any = None
+    d: Any = None
+    x: Any = None
+    u: Any = None
+    preview: Any = None
+    xc: Any = None
+    t: float = 0.0
 
 
 class Controller:
@@ -65,28 +130,66 @@ class Controller:
     Attributes
     ----------
     name, title, summary, parameters, doc
-        As for plants.
+        As for plants. `parameters` may be extended per instance in `build` (one weight per CV).
+    decentralised
+        True when MV ``j`` is driven from CV ``j`` alone (one loop per pair); the structure must
+        then be square.
     n_states
-        Continuous states per loop.
+        Continuous states per loop of a decentralised controller; `build` may set `nx` (the
+        total) instead.
     sampled
         True for a discrete-time controller run by `step` every `sample_time`.
+    gain_parameter
+        The parameter the Analysis tab's root locus varies (None: a factor on the whole law).
+    preview
+        Set points a sampled controller receives per sample (``Signals.preview`` rows).
     """
 
     name: ClassVar[str] = ""
     title: ClassVar[str] = ""
     summary: ClassVar[str] = ""
-    parameters: ClassVar[tuple[Parameter, ...]] = ()
+    parameters: tuple[Parameter, ...] = ()
     doc: ClassVar[str] = ""
     sampled: ClassVar[bool] = False
+    decentralised: ClassVar[bool] = True
     n_states: ClassVar[int] = 0
+    gain_parameter: ClassVar[str | None] = None
     actions: ClassVar[tuple[Action, ...]] = ()
 
-    def __init__(self, params: Mapping[str, float] | None = None, n_loops: int = 1) -> None:
+    def __init__(
+        self,
+        params: Mapping[str, float] | None = None,
+        plant: Any = None,
+        structure: ControlStructure | None = None,
+    ) -> None:
+        self.structure = structure or ControlStructure(("u",), ("y",))
+        if self.decentralised and not self.structure.square:
+            raise ValueError(f"{self.name} controls one CV per MV: give it as many CVs "
+                             f"({len(self.structure.cvs)}) as MVs ({len(self.structure.mvs)})")
+        self.nx = self.n_states * len(self.structure.mvs)
+        self.preview = 1
+        self.plant = plant
+        if plant is not None:
+            self.build(plant)
         self.params: dict[str, float] = defaults(self.parameters)
         self.params.update(validate_params(self.parameters, params or {}))
         self.check_params(self.params)
-        self.n_loops = n_loops
         self._conversion: tuple[tuple[str, ...], dict[str, float]] | None = None
+
+    @property
+    def n_loops(self) -> int:
+        """MVs driven (the loops of a decentralised controller)."""
+        return len(self.structure.mvs)
+
+    def build(self, plant: Any) -> None:
+        """Prepare for ``plant`` and `structure`; runs again on every structural change.
+
+        May set `nx`, `preview` and ``self.parameters`` (parameters whose number follows the
+        plant or the structure); ``self.params`` is not set yet when it runs.
+        """
+
+    def plant_changed(self, plant: Any) -> None:
+        """A live parameter of ``plant`` changed (an MPC re-linearises its model here)."""
 
     @classmethod
     def check_params(cls, params: Mapping[str, float]) -> None:
@@ -119,41 +222,64 @@ class Controller:
         return np.array([self.params[p.name] for p in self.parameters], dtype=float)
 
     # -- continuous controllers ----------------------------------------------------------------
-    def deriv(self, xc: Sym, r: Sym, y: Sym, bias: Sym, p: Mapping[str, Sym], dt: float) -> Sym:
-        """d(xc)/dt for all loops, stacked loop by loop (``n_states`` entries per loop)."""
+    def deriv(self, xc: Sym, sig: Signals, p: Mapping[str, Sym], dt: float) -> Sym:
+        """d(xc)/dt (`nx` entries; loop by loop for a decentralised controller)."""
         return []
 
-    def output(self, xc: Sym, r: Sym, y: Sym, bias: Sym, p: Mapping[str, Sym], dt: float) -> Sym:
-        """Manipulated variables, one per loop."""
+    def output(self, xc: Sym, sig: Signals, p: Mapping[str, Sym], dt: float) -> Sym:
+        """The MVs of `structure`, in its order."""
         raise NotImplementedError
 
     def initial_state(
-        self, sig: LoopSignals, p: Mapping[str, float], dt: float
+        self, sig: Signals, p: Mapping[str, float], dt: float
     ) -> tuple[np.ndarray, np.ndarray]:
         """State and bias that make the output equal ``sig.u`` now (bumpless transfer).
 
         Returns ``(xc, bias)``; a controller without enough states to absorb the jump moves the
         bias instead (manual reset), as a P-only controller on a plant would.
         """
-        return np.zeros(self.n_states * self.n_loops), sig.bias
+        return np.zeros(self.nx), sig.bias
 
     # -- sampled controllers -------------------------------------------------------------------
     def sample_time(self, p: Mapping[str, float]) -> float:
         """Sample time in seconds of a sampled controller."""
         raise NotImplementedError
 
-    def reset(self, sig: LoopSignals, plant: Any) -> None:
+    def reset(self, sig: Signals) -> None:
         """Prepare a sampled controller to take over bumplessly from ``sig.u``."""
 
-    def step(self, t: float, sig: LoopSignals) -> np.ndarray:
-        """One sample of a sampled controller: the MVs to hold until the next sample."""
+    def step(self, sig: Signals) -> np.ndarray:
+        """One sample of a sampled controller at ``sig.t``: the MVs to hold until the next."""
         raise NotImplementedError
 
     # -- analysis ------------------------------------------------------------------------------
     def transfer_function(self, p: Mapping[str, float], dt: float) -> Any | None:
-        """The controller's SISO transfer function from error to MV (``control.TransferFunction``),
-        or None when it has none (MPC)."""
+        """The per-loop transfer function from error to MV of a decentralised linear controller
+        (``control.TransferFunction``, the same on every loop), or None."""
         return None
+
+    def linear_model(self, p: Mapping[str, float], dt: float) -> Any | None:
+        """The controller as a ``control.StateSpace`` from ``[r (CVs); outputs (all)]`` to the
+        MVs, where it is linear (None: it is not, or has no model).
+
+        The default builds it from `transfer_function`: ``u_j = C (r_j - y_cv_j)`` per loop. A
+        sampled controller returns a discrete model with its sample time.
+        """
+        tf = self.transfer_function(p, dt)
+        if tf is None or self.plant is None:
+            return None
+        import control
+
+        names = [v.name for v in self.plant.outputs]
+        n, ny = len(self.structure.mvs), len(names)
+        c1 = control.ss(tf)
+        blocks = control.append(*([c1] * n)) if n > 1 else c1
+        sel = np.zeros((n, ny))
+        for j, cv in enumerate(self.structure.cvs):
+            sel[j, names.index(cv)] = 1.0
+        # e = r - y_cv: the error's input matrix, then [I, -S] maps [r; y] onto it.
+        E = np.hstack([np.eye(n), -sel])
+        return control.ss(blocks.A, blocks.B @ E, blocks.C, blocks.D @ E, blocks.dt)
 
     # -- notes ---------------------------------------------------------------------------------
     def notes(self) -> list[str]:
@@ -179,13 +305,17 @@ class Controller:
         raise KeyError(name)
 
     @classmethod
-    def info(cls) -> dict[str, object]:
+    def info(cls, instance: Controller | None = None) -> dict[str, object]:
+        """JSON-ready declaration: of ``instance`` as built when given (its parameters may
+        follow the plant), else of the class."""
+        params = instance.parameters if instance is not None else cls.parameters
         return {
             "name": cls.name,
             "title": cls.title,
             "summary": cls.summary,
-            "parameters": [p.info() for p in cls.parameters],
+            "parameters": [p.info() for p in params],
             "sampled": cls.sampled,
+            "decentralised": cls.decentralised,
             "actions": [{"name": a.name, "label": a.label, "description": a.description}
                         for a in cls.actions],
         }

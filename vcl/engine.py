@@ -10,21 +10,25 @@ from __future__ import annotations
 
 import copy
 import math
+import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
-from .compile import BLOW_UP, StepProgram, compile_program
-from .controller import Controller, LoopSignals
+from .compile import BLOW_UP, StepProgram, chunk_shapes, compile_program
+from .controller import Controller, ControlStructure, Signals
 from .history import History
 from .model import ParameterError, validate_params
 from .plant import Plant
 from .signals import Signal
 from .solvers import RK4, SOLVERS, ButcherTable
 
-__all__ = ["Simulation", "Diverged", "Mode", "EngineSettings", "ConfigError"]
+__all__ = [
+    "Simulation", "Diverged", "Mode", "EngineSettings", "ConfigError", "Wiring", "chunk_length",
+    "record_columns",
+]
 
 Mode = Literal["manual", "auto"]
 
@@ -70,15 +74,18 @@ class EngineSettings:
         Record one sample every this many steps (the history and the export).
     solver
         Name of the Butcher table (`vcl.solvers.SOLVERS`).
-    max_rows
-        History limit; a run stops with a message when it is reached (export, then Clear).
+    max_cells
+        History limit in numbers: a record of ``c`` columns keeps ``max_cells // c`` rows (two
+        hours of the DC motor's 10 columns at 100 samples a second); a run stops with a message
+        when it is reached (export, then Clear). A plant with many variables records
+        proportionally fewer rows, so no session can take gigabytes.
     """
 
     dt: float = 1e-3
     period_steps: int = 50
     record_every: int = 10
     solver: str = "rk4"
-    max_rows: int = 720_000
+    max_cells: int = 7_200_000
 
     @property
     def table(self) -> ButcherTable:
@@ -134,87 +141,183 @@ class _Delay:
         return out
 
 
+@dataclass(frozen=True)
+class Wiring:
+    """Everything that follows from one structure, made once per structural change.
+
+    The engine's period loop, the recorder and the error messages read these instead of working
+    them out again; `key` says which structure it is for (the program's cache key is a superset:
+    it adds the settings).
+    """
+
+    key: tuple
+    program: StepProgram
+    columns: tuple[str, ...]
+    #: Row of the stacked sources (t, states, MVs, outputs, disturbances, r, e) per column.
+    row_index: np.ndarray
+    mv_idx: tuple[int, ...]
+    cv_idx: tuple[int, ...]
+    #: Names of the stage-input rows, for a message naming a non-finite signal.
+    signal_names: tuple[str, ...]
+
+
+def record_columns(plant: Plant, structure: ControlStructure) -> list[str]:
+    """Recorded column names: t, the recorded plant variables once each, then r and e per CV."""
+    names = ["t"]
+    for var in (*plant.states, *plant.inputs, *plant.outputs, *plant.disturbances):
+        if var.recorded and var.name not in names:
+            names.append(var.name)
+    for r, e in loop_names(structure):
+        names += [r, e]
+    return names
+
+
+def loop_names(structure: ControlStructure) -> list[tuple[str, str]]:
+    """``(r, e)`` column names per CV: plain ``r``, ``e`` for a single CV."""
+    if len(structure.cvs) == 1:
+        return [("r", "e")]
+    return [(f"r_{cv}", f"e_{cv}") for cv in structure.cvs]
+
+
+def chunk_length(k: int, n_max: int, every: int) -> int:
+    """Steps of the next chunk starting at step ``k``, at most ``n_max`` (>= 1).
+
+    Chunks are cut so that the compiled programs come in a fixed set of shapes whatever the
+    wall clock does: a chunk that starts on the record grid is a whole number of record
+    intervals (or a power of two below one); a chunk that starts off the grid runs to it in a
+    power of two and records nothing. So at most ``period / every + 2 log2(every)`` shapes
+    exist per structure (5 + 8 at the defaults), where the free chunk length once made
+    hundreds (issue 13).
+    """
+    off = k % every
+    if off:
+        n_max = min(n_max, every - off)
+    elif n_max >= every:
+        return (n_max // every) * every
+    return 1 << (int(n_max).bit_length() - 1)
+
+
 class Simulation:
-    """One lab: plant, controller, signals, mode, pairing and history.
+    """One lab: plant, controller, signals, mode, control structure and history.
 
     Parameters
     ----------
     plant, controller
-        Built module instances.
+        Module instances; the controller is rebuilt for the plant and its default structure
+        with the same parameters.
     settings
-        Numerical settings (`EngineSettings`).
+        Numerical settings (`EngineSettings`), fixed for the simulation's lifetime.
     """
 
     def __init__(
         self, plant: Plant, controller: Controller, settings: EngineSettings | None = None
     ) -> None:
-        self.settings = settings or EngineSettings()
+        self._settings = settings or EngineSettings()
         self.plant = plant
-        self.controller = controller
         self.mode: Mode = "manual"
-        self.loops: tuple[tuple[str, str], ...] = plant.default_pairing()
+        self.structure = ControlStructure.from_pairs(plant.default_pairing())
         self.signals: dict[str, Signal] = {}
         self.bias: dict[str, float] = {}
-        self.t = 0.0
-        self.k = 0  # steps taken since Clear
-        self._prog_cache: tuple | None = None
-        self._row_index_cache: tuple | None = None
+        self.k = 0  # steps taken since Clear; the time is k * dt, never a running sum
+        self._wiring: Wiring | None = None
         self._params_cache: tuple | None = None
         #: Changes made during the run, (t, text): the export lists them (values at a time).
         self.events: list[tuple[float, str]] = []
         self._reset_signals()
-        self._rebuild_controller_instance(n_loops=len(self.loops))
+        self.controller = self._bound(type(controller), controller.params)
         self._reset_state()
-        self.history = History(self.columns(), self.settings.max_rows)
+        self.history = self._new_history()
+        #: Samples of a sampled controller that took longer than its budget: (count, worst s).
+        self.overruns = (0, 0.0)
+
+    @property
+    def settings(self) -> EngineSettings:
+        """Numerical settings; fixed at construction (compiled programs depend on them)."""
+        return self._settings
+
+    @property
+    def t(self) -> float:
+        return self.k * self._settings.dt
+
+    @property
+    def loops(self) -> tuple[tuple[str, str], ...]:
+        """``(mv, cv)`` per loop of the (square) control structure."""
+        return self.structure.pairs
 
     # ------------------------------------------------------------------ structure and columns
     def columns(self) -> list[str]:
-        """Recorded column names: t, states, MVs, PVs not already states, disturbances, r, e."""
-        names = ["t"]
-        for var in (
-            *self.plant.states,
-            *self.plant.inputs,
-            *self.plant.outputs,
-            *self.plant.disturbances,
-        ):
-            if var.name not in names:
-                names.append(var.name)
-        for r, e in self._loop_names():
-            names += [r, e]
-        return names
+        """Recorded column names (`record_columns` of the present structure)."""
+        return record_columns(self.plant, self.structure)
 
     def _loop_names(self) -> list[tuple[str, str]]:
-        if len(self.loops) == 1:
-            return [("r", "e")]
-        return [(f"r_{pv}", f"e_{pv}") for _, pv in self.loops]
+        return loop_names(self.structure)
 
-    def _loop_indices(self) -> tuple[tuple[int, int], ...]:
-        mv = [v.name for v in self.plant.inputs]
-        pv = [v.name for v in self.plant.outputs]
-        return tuple((mv.index(m), pv.index(y)) for m, y in self.loops)
+    def _new_history(self) -> History:
+        cols = self.columns()
+        return History(cols, max(self._settings.max_cells // len(cols), 1))
+
+    def _bound(self, cls: type[Controller], params: Mapping[str, float] | None) -> Controller:
+        """``cls`` built for the present plant and structure."""
+        try:
+            return cls(params or {}, plant=self.plant, structure=self.structure)
+        except ParameterError as exc:
+            raise ConfigError(f"controller.{exc.name}", exc.message) from None
+        except ValueError as exc:
+            raise ConfigError("controller", str(exc)) from None
+
+    def _structure_key(self) -> tuple:
+        return (self.plant, self.controller, self.mode, self.structure, self.dead_time() > 0)
+
+    def wiring(self) -> Wiring:
+        """The wiring of the present structure (compiled on the first call after a change).
+
+        Compiling can take seconds for a large plant; a server calls this on a copy in a worker
+        first (`vcl.sessions`), so that the call here finds the program in the shared cache.
+        """
+        key = self._structure_key()
+        w = self._wiring
+        if w is not None and w.key[0] is key[0] and w.key[1] is key[1] and w.key[2:] == key[2:]:
+            return w
+        w = self._wire(key)
+        self._wiring = w
+        return w
+
+    def _wire(self, key: tuple) -> Wiring:
+        plant, st = self.plant, self.structure
+        mvs = [v.name for v in plant.inputs]
+        outs = [v.name for v in plant.outputs]
+        mv_idx = tuple(mvs.index(m) for m in st.mvs)
+        cv_idx = tuple(outs.index(c) for c in st.cvs)
+        delayed = key[4]
+        auto = self.mode == "auto" and not self.controller.sampled
+        prog = compile_program(plant, self.controller, mv_idx, cv_idx, auto=auto,
+                               delayed=delayed, dt=self._settings.dt, table=self._settings.table)
+        columns = record_columns(plant, st)
+        rows: dict[str, int] = {"t": 0}
+        row = 1
+        for group in (plant.states, plant.inputs, plant.outputs, plant.disturbances):
+            for v in group:
+                rows.setdefault(v.name, row)
+                row += 1
+        names = loop_names(st)
+        for j, (rn, en) in enumerate(names):
+            rows[rn] = row + j
+            rows[en] = row + len(names) + j
+        signal_names = ([f"setpoint:{cv}" for cv in st.cvs]
+                        + [f"mv:{m}" for m in mvs]
+                        + [f"disturbance:{v.name}" for v in plant.disturbances]
+                        + [f"delayed {m}" for m in mvs])
+        return Wiring(key, prog, tuple(columns), np.array([rows[c] for c in columns], dtype=int),
+                      mv_idx, cv_idx, tuple(signal_names))
 
     def _program(self) -> StepProgram:
-        # Looked up several times per period: remember the last one for the same structure.
-        delayed = self.dead_time() > 0
-        cached = self._prog_cache
-        if (
-            cached is not None
-            and cached[0] is self.plant
-            and cached[1] is self.controller
-            and cached[2] == (self.mode, self.loops, delayed)
-        ):
-            return cached[3]
-        prog = compile_program(
-            self.plant,
-            self.controller,
-            self._loop_indices(),
-            auto=self.mode == "auto" and not self.controller.sampled,
-            delayed=delayed,
-            dt=self.settings.dt,
-            table=self.settings.table,
-        )
-        self._prog_cache = (self.plant, self.controller, (self.mode, self.loops, delayed), prog)
-        return prog
+        return self.wiring().program
+
+    def prepare(self) -> None:
+        """Compile the present structure and the shapes its periods use (for a worker)."""
+        w = self.wiring()
+        st = self._settings
+        w.program.warm(chunk_shapes(st.period_steps, st.record_every))
 
     def dead_time(self) -> float:
         return float(self.plant.dead_time(self.plant.params))
@@ -222,8 +325,8 @@ class Simulation:
     def _reset_signals(self) -> None:
         old = self.signals
         self.signals = {}
-        for _, pv in self.loops:
-            self.signals[f"setpoint:{pv}"] = old.get(f"setpoint:{pv}", Signal())
+        for cv in self.structure.cvs:
+            self.signals[f"setpoint:{cv}"] = old.get(f"setpoint:{cv}", Signal())
         for mv in self.plant.inputs:
             self.signals[f"mv:{mv.name}"] = old.get(f"mv:{mv.name}", Signal())
             self.bias.setdefault(mv.name, 0.0)
@@ -231,21 +334,17 @@ class Simulation:
             self.signals[f"disturbance:{dv.name}"] = old.get(f"disturbance:{dv.name}", Signal())
 
     def _reset_state(self) -> None:
-        nxc = 0 if self.controller.sampled else self.controller.n_states * len(self.loops)
         self.x = np.asarray(self.plant.x0(), dtype=float)
-        self.xc = np.zeros(nxc)
+        self.xc = np.zeros(self._nxc(self.controller))
         self.u_hold = np.array([self.bias[v.name] for v in self.plant.inputs], dtype=float)
         self._delay = _Delay()
         self._next_sample = 0
 
-    def _rebuild_controller_instance(self, n_loops: int) -> None:
-        if self.controller.n_loops != n_loops:
-            self.controller = type(self.controller)(self.controller.params, n_loops=n_loops)
+    @staticmethod
+    def _nxc(controller: Controller) -> int:
+        return 0 if controller.sampled else controller.nx
 
     # ------------------------------------------------------------------ signals at instants
-    def _pv_names(self) -> list[str]:
-        return [pv for _, pv in self.loops]
-
     def _stage_inputs(
         self, times: np.ndarray, u_manual: np.ndarray | None, delayed: bool = True
     ) -> np.ndarray:
@@ -257,8 +356,8 @@ class Simulation:
         lay = self._program().layout
         S = np.zeros((*times.shape, lay.width))
         c = 0
-        for _, pv in self.loops:
-            S[..., c] = self.signals[f"setpoint:{pv}"](times)
+        for cv in self.structure.cvs:
+            S[..., c] = self.signals[f"setpoint:{cv}"](times)
             c += 1
         for m, mv in enumerate(self.plant.inputs):
             if u_manual is not None:
@@ -284,12 +383,12 @@ class Simulation:
         return cached[1]
 
     def _bias_vector(self) -> np.ndarray:
-        return np.array([self.bias[m] for m, _ in self.loops], dtype=float)
+        return np.array([self.bias[m] for m in self.structure.mvs], dtype=float)
 
     def probe(self) -> tuple[np.ndarray, np.ndarray]:
         """MVs and outputs at the present instant, without advancing."""
         prog = self._program()
-        times = np.full((1, self.settings.table.stages), self.t)
+        times = np.full((1, self._settings.table.stages), self.t)
         u_manual = self.u_hold if self._sampled_auto() else None
         S = self._stage_inputs(times, u_manual, delayed=False)
         _, rec = prog.step(self._z(), self.t, S.reshape(-1), self._params(), self._bias_vector())
@@ -302,15 +401,25 @@ class Simulation:
     def _sampled_auto(self) -> bool:
         return self.mode == "auto" and self.controller.sampled
 
-    def loop_signals(self) -> LoopSignals:
-        """Set points, PVs, MVs and biases of the loops at the present instant."""
+    def controller_signals(self, preview: int = 1) -> Signals:
+        """What the controller sees now (numbers): set points (and ``preview`` rows of them
+        at the controller's sample time), CVs, outputs, measured disturbances, state, MVs."""
         u, y = self.probe()
-        out = [v.name for v in self.plant.outputs]
-        mvs = [v.name for v in self.plant.inputs]
-        r = np.array([float(self.signals[f"setpoint:{pv}"](self.t)) for _, pv in self.loops])
-        yl = np.array([y[out.index(pv)] for _, pv in self.loops])
-        ul = np.array([u[mvs.index(mv)] for mv, _ in self.loops])
-        return LoopSignals(r, yl, ul, self._bias_vector())
+        w = self.wiring()
+        st = self.structure
+        t = self.t
+        r = np.array([float(self.signals[f"setpoint:{cv}"](t)) for cv in st.cvs])
+        if preview > 1:
+            ts = self.controller.sample_time(self.controller.params)
+            times = t + ts * np.arange(preview)
+            rows = np.column_stack([self.signals[f"setpoint:{cv}"](times) for cv in st.cvs])
+        else:
+            rows = r[None, :]
+        d = np.array([float(self.signals[f"disturbance:{v.name}"](t))
+                      for v in self.plant.disturbances if v.measured])
+        x = self.x.copy() if self.plant.measurable_state else None
+        return Signals(r=r, y=y[list(w.cv_idx)], bias=self._bias_vector(), outputs=y, d=d, x=x,
+                       u=u[list(w.mv_idx)], preview=rows, t=t)
 
     # ------------------------------------------------------------------ advancing
     def advance(self, n_steps: int) -> np.ndarray:
@@ -321,19 +430,21 @@ class Simulation:
         """
         rows: list[np.ndarray] = []
         left = int(n_steps)
-        dt = self.settings.dt
+        st = self._settings
         while left > 0:
-            n = min(left, self.settings.period_steps)
+            n = min(left, st.period_steps)
             theta = self.dead_time()
             if theta > 0:
                 # Delayed inputs must come from history already computed.
-                n = min(n, max(1, int(theta / dt + 1e-9)))
+                n = min(n, max(1, int(theta / st.dt + 1e-9)))
             if self._sampled_auto():
-                ts_steps = max(1, round(self.controller.sample_time(self.controller.params) / dt))
+                ts_steps = max(1, round(self.controller.sample_time(self.controller.params)
+                                        / st.dt))
                 if self.k >= self._next_sample:
                     self.u_hold = self._controller_sample()
                     self._next_sample = self.k + ts_steps
                 n = min(n, self._next_sample - self.k)
+            n = chunk_length(self.k, n, st.record_every)
             try:
                 rows.append(self._chunk(n))
             except Diverged as exc:
@@ -346,38 +457,56 @@ class Simulation:
         return np.concatenate(rows) if rows else np.empty((0, len(self.history.columns)))
 
     def _controller_sample(self) -> np.ndarray:
-        sig = self.loop_signals()
-        uc = np.asarray(self.controller.step(self.t, sig), dtype=float).ravel()
-        u = self.u_hold.copy()
-        mvs = [v.name for v in self.plant.inputs]
-        for j, (mv, _) in enumerate(self.loops):
-            u[mvs.index(mv)] = uc[j]
-        if not np.all(np.isfinite(u)):
-            raise Diverged(f"t = {self.t:.4g} s: the controller {self.controller.name} "
+        """One sample of a sampled controller; the MVs to hold until the next.
+
+        A sample whose computation takes longer than the sample time (in wall time, as a real
+        controller would have it) is an overrun: it is counted, and its result is applied one
+        sample late, holding the last MV meanwhile, as a real controller's output would be.
+        """
+        ctrl = self.controller
+        sig = self.controller_signals(preview=ctrl.preview)
+        started = time.perf_counter()
+        uc = np.asarray(ctrl.step(sig), dtype=float).ravel()
+        took = time.perf_counter() - started
+        w = self.wiring()
+        if uc.shape != (len(w.mv_idx),):
+            raise Diverged(f"t = {self.t:.4g} s: the controller {ctrl.name} returned "
+                           f"{uc.size} values for {len(w.mv_idx)} manipulated variables")
+        if not np.all(np.isfinite(uc)):
+            raise Diverged(f"t = {self.t:.4g} s: the controller {ctrl.name} "
                            "returned a non-finite output")
+        u = self.u_hold.copy()
+        pending, self._pending = getattr(self, "_pending", None), None
+        if took > ctrl.sample_time(ctrl.params):
+            count, worst = self.overruns
+            self.overruns = (count + 1, max(worst, took))
+            self._pending = uc
+            uc = pending if pending is not None else u[list(w.mv_idx)]
+        u[list(w.mv_idx)] = uc
         return u
 
     def _chunk(self, n: int) -> np.ndarray:
-        prog = self._program()
+        w = self.wiring()
+        prog = w.program
         lay = prog.layout
-        dt = self.settings.dt
-        k = np.arange(n)
+        dt = self._settings.dt
+        k0 = self.k
         t_start = self.t
         # Stage inputs on the grid of sub-steps shared by consecutive RK stages (see StepProgram).
-        grid_t = prog.grid_times(t_start, n)
+        grid_t = prog.grid_times(k0, n)
         G = self._stage_inputs(grid_t[None, :], self.u_hold if self._sampled_auto() else None)[0]
         if not np.isfinite(G).all():
             self._bad_signal(G, grid_t)
-        t_col = (t_start + dt * k)[None, :]
+        t_steps = (k0 + np.arange(n)) * dt
         z0 = self._z()
-        every = self.settings.record_every
-        first = (-self.k) % every  # the record grid is counted from Clear
+        every = self._settings.record_every
+        first = min((-k0) % every, n)  # the record grid is counted from Clear
         sel = np.arange(first, n, every)
         if lay.delayed:
             # The dead-time history needs the MV of every step.
             z_all, rec = prog.run(z0, t_start, G.T, self._params(), self._bias_vector())
             self._require_healthy(n, z_all, rec, t_start)
-            self._delay.push(t_col[0], rec[: lay.nu], keep=self.dead_time())
+            self._delay.push(t_steps, rec[: lay.nu], keep=self.dead_time())
             z_sel = np.hstack([z0[:, None], z_all[:, :-1]])[:, sel]
             z_end, rec_sel = z_all[:, -1], rec[:, sel]
         else:
@@ -386,22 +515,17 @@ class Simulation:
             if not healthy:  # CasADi's check failed: rerun in full to say where and why
                 z_all, rec = prog.run(z0, t_start, G.T, self._params(), self._bias_vector())
                 self._require_healthy(n, z_all, rec, t_start, flagged=True)
-        out = self._rows(t_col[0, sel], z_sel, rec_sel[: lay.nu], rec_sel[lay.nu :],
+        out = self._rows(w, t_steps[sel], z_sel, rec_sel[: lay.nu], rec_sel[lay.nu :],
                          G[prog.sub * sel, :])
         self.x = z_end[: lay.nx].copy()
         self.xc = z_end[lay.nx :].copy()
-        self.k += n
-        self.t = t_start + n * dt
+        self.k = k0 + n
         self.history.append(out)
         return out
 
     def _bad_signal(self, G: np.ndarray, times: np.ndarray) -> None:
         """Raise `Diverged` naming the signal that became non-finite (a ramp of 1e308/s...)."""
-        # The columns of G in the order _stage_inputs fills them.
-        names = [f"setpoint:{pv}" for _, pv in self.loops]
-        names += [f"mv:{v.name}" for v in self.plant.inputs]
-        names += [f"disturbance:{v.name}" for v in self.plant.disturbances]
-        names += [f"delayed {v.name}" for v in self.plant.inputs]
+        names = self.wiring().signal_names
         row, col = np.argwhere(~np.isfinite(G))[0]
         raise Diverged(
             f"the signal {names[col]} is not a finite number at t = {times[row]:.4g} s; the run "
@@ -445,41 +569,18 @@ class Simulation:
             kept,
         )
 
-    def _rows(
-        self, t: np.ndarray, z: np.ndarray, u: np.ndarray, y: np.ndarray, S0: np.ndarray
-    ) -> np.ndarray:
+    def _rows(self, w: Wiring, t: np.ndarray, z: np.ndarray, u: np.ndarray, y: np.ndarray,
+              S0: np.ndarray) -> np.ndarray:
         """Recorded rows: every source stacked once, then the columns picked by one index."""
-        nl, nu, nd = len(self.loops), len(self.plant.inputs), len(self.plant.disturbances)
-        r = S0[:, :nl].T
-        d = S0[:, nl + nu : nl + nu + nd].T
-        pv_rows = [j for _, j in self._loop_indices()]
+        ncv, nu, nd = len(w.cv_idx), len(self.plant.inputs), len(self.plant.disturbances)
+        r = S0[:, :ncv].T
+        d = S0[:, ncv + nu : ncv + nu + nd].T
         if self.mode == "auto":
-            e = r - y[pv_rows]
+            e = r - y[list(w.cv_idx)]
         else:
-            r = e = np.full((nl, t.size), np.nan)
+            r = e = np.full((ncv, t.size), np.nan)
         stacked = np.vstack([t[None, :], z[: len(self.plant.states)], u, y, d, r, e])
-        return np.ascontiguousarray(stacked[self._row_index()].T)
-
-    def _row_index(self) -> np.ndarray:
-        """Row of the stacked sources for each recorded column (cached per structure)."""
-        key = (self.plant, self.loops, tuple(self.history.columns))
-        if self._row_index_cache is not None and self._row_index_cache[0] == key:
-            return self._row_index_cache[1]
-        names: dict[str, int] = {"t": 0}
-        row = 1
-        for group in (self.plant.states, self.plant.inputs, self.plant.outputs,
-                      self.plant.disturbances):
-            for v in group:
-                names.setdefault(v.name, row)
-                row += 1
-        loop_names = self._loop_names()
-        for j, (rn, _) in enumerate(loop_names):
-            names[rn] = row + j
-        for j, (_, en) in enumerate(loop_names):
-            names[en] = row + len(loop_names) + j
-        index = np.array([names[c] for c in self.history.columns], dtype=int)
-        self._row_index_cache = (key, index)
-        return index
+        return np.ascontiguousarray(stacked[w.row_index].T)
 
     # ------------------------------------------------------------------ changes (at boundaries)
     def _log(self, text: str) -> None:
@@ -495,7 +596,7 @@ class Simulation:
         if mode == self.mode:
             return
         self._log(f"mode {mode}")
-        sig = self.loop_signals()
+        sig = self.controller_signals()
         if mode == "auto":
             self.mode = "auto"
             self._take_over(sig)
@@ -508,16 +609,17 @@ class Simulation:
             self.u_hold = u.copy()
         self.history.columns_changed(self.columns())
 
-    def _take_over(self, sig: LoopSignals) -> None:
+    def _take_over(self, sig: Signals) -> None:
         """Initialise the controller so that its output equals the MVs applied now."""
         if self.controller.sampled:
-            self.controller.reset(sig, self.plant)
+            self.controller.reset(sig)
             self.u_hold = self.probe()[0]
             self._next_sample = self.k
+            self._pending = None
             return
         xc, bias = self.controller.initial_state(sig, self.controller.params, self.settings.dt)
         self.xc = np.asarray(xc, dtype=float)
-        for (mv, _), b in zip(self.loops, bias, strict=True):
+        for mv, b in zip(self.structure.mvs, bias, strict=True):
             self.bias[mv] = float(b)
 
     def set_plant_params(self, values: Mapping[str, float]) -> None:
@@ -531,6 +633,7 @@ class Simulation:
             self.set_plant(type(self.plant), new)
         else:
             self.plant.params = new
+            self.controller.plant_changed(self.plant)
 
     def set_controller_params(self, values: Mapping[str, float]) -> None:
         checked = self._check(self.controller.parameters, values, "controller")
@@ -568,11 +671,8 @@ class Simulation:
         self, cls: type[Controller], params: Mapping[str, float] | None = None
     ) -> None:
         """Swap the controller mid-run; in Auto the new one takes over bumplessly."""
-        try:
-            new = cls(params or {}, n_loops=len(self.loops))
-        except ParameterError as exc:
-            raise ConfigError(f"controller.{exc.name}", exc.message) from None
-        sig = self.loop_signals() if self.mode == "auto" else None
+        new = self._bound(cls, params)
+        sig = self.controller_signals() if self.mode == "auto" else None
         if self.mode == "auto" and not self.controller.sampled:
             self.u_hold = self.probe()[0]
         if sig is not None and cls is type(self.controller) and not new.sampled:
@@ -580,7 +680,7 @@ class Simulation:
         if cls is not type(self.controller):
             self._log(f"controller {self.controller.name} -> {new.name}")
         self.controller = new
-        self.xc = np.zeros(0 if new.sampled else new.n_states * len(self.loops))
+        self.xc = np.zeros(self._nxc(new))
         if sig is not None:
             self._take_over(sig)
 
@@ -588,29 +688,51 @@ class Simulation:
         """Swap the plant or rebuild it after a structural change.
 
         A rebuild of the same plant keeps the state and the history when the variables are
-        unchanged; a different plant starts a new record at t = 0 (its columns differ).
+        unchanged (the controller is rebuilt for it, keeping its state); a different plant
+        starts a new record at t = 0 (its columns differ). A plant or controller that cannot be
+        built leaves the simulation exactly as it was.
         """
         try:
             new = cls(params or {})
         except ParameterError as exc:
             raise ConfigError(f"plant.{exc.name}", exc.message) from None
-        same = type(self.plant) is cls and [v.name for v in new.states] == [
-            v.name for v in self.plant.states
-        ] and [v.name for v in new.outputs] == [v.name for v in self.plant.outputs]
-        self.plant = new
+        same = type(self.plant) is cls and _names(new) == _names(self.plant)
         if same:
+            old, self.plant = self.plant, new
+            try:
+                ctrl = self._bound(type(self.controller), self.controller.params)
+            except ConfigError:
+                self.plant = old
+                raise
+            if ctrl.nx == self.controller.nx:
+                self.controller = ctrl
+            else:  # the controller's size follows the plant: take over afresh
+                self.plant = old
+                self._swap_controller_for(new, ctrl)
             return
-        self.loops = new.default_pairing()
+        structure = ControlStructure.from_pairs(new.default_pairing())
+        try:
+            ctrl = type(self.controller)(self.controller.params, plant=new, structure=structure)
+        except (ParameterError, ValueError) as exc:
+            raise ConfigError("plant", f"the controller {self.controller.name} cannot be built "
+                              f"for the plant {new.name}: {exc}") from None
+        self.plant, self.structure, self.controller = new, structure, ctrl
         self.mode = "manual"
         self.bias = {}
         self._reset_signals()
-        self._rebuild_controller_instance(len(self.loops))
         self.clear()
+
+    def _swap_controller_for(self, plant: Plant, ctrl: Controller) -> None:
+        """Rebuild of the same plant whose controller changed size: bumpless take-over."""
+        sig = self.controller_signals() if self.mode == "auto" else None
+        self.plant, self.controller = plant, ctrl
+        self.xc = np.zeros(self._nxc(ctrl))
+        if sig is not None:
+            self._take_over(sig)
 
     def set_pairing(self, loops: tuple[tuple[str, str], ...]) -> None:
         """Choose which PV each MV controls (seed 2.2.2); bumpless in Auto."""
         mvs = [v.name for v in self.plant.inputs]
-        seen_pv: set[str] = set()
         for mv, pv in loops:
             if mv not in mvs:
                 raise ConfigError("pairing", f"{mv!r} is not a manipulated variable of "
@@ -619,32 +741,68 @@ class Simulation:
             if pv not in allowed:
                 raise ConfigError("pairing", f"{mv} cannot be paired with {pv!r} "
                                   f"(allowed: {', '.join(allowed)})")
-            if pv in seen_pv:
-                raise ConfigError("pairing", f"{pv} is paired twice")
-            seen_pv.add(pv)
         if len({mv for mv, _ in loops}) != len(loops) or not loops:
             raise ConfigError(
                 "pairing", "give each manipulated variable at most one process variable"
             )
         loops = tuple(loops)
-        if loops == self.loops:
+        if len({pv for _, pv in loops}) != len(loops):
+            pvs = [pv for _, pv in loops]
+            twice = next(pv for pv in pvs if pvs.count(pv) > 1)
+            raise ConfigError("pairing", f"{twice} is paired twice")
+        self.set_structure(ControlStructure.from_pairs(loops))
+
+    def set_structure(self, structure: ControlStructure) -> None:
+        """Choose the MVs the controller drives and the CVs it controls; bumpless in Auto.
+
+        A decentralised controller needs as many CVs as MVs, each pair allowed by the plant's
+        `pairings`; a multivariable one takes any CVs among the plant's possible PVs.
+        """
+        mvs = [v.name for v in self.plant.inputs]
+        pvs = {pv for allowed in self.plant.pairings.values() for pv in allowed}
+        for field_name, names, known in (("mvs", structure.mvs, mvs),
+                                         ("cvs", structure.cvs, sorted(pvs))):
+            if not names:
+                raise ConfigError(field_name, "give at least one variable")
+            for name in names:
+                if name not in known:
+                    raise ConfigError(field_name, f"{name!r} is not one of {', '.join(known)}")
+            if len(set(names)) != len(names):
+                raise ConfigError(field_name, "a variable is given twice")
+        if self.controller.decentralised:
+            if not structure.square:
+                raise ConfigError("cvs", f"the controller {self.controller.name} controls one "
+                                  "CV per MV: give as many of each")
+            for mv, cv in structure.pairs:
+                if cv not in self.plant.pairings.get(mv, ()):
+                    raise ConfigError("pairing", f"{mv} cannot be paired with {cv!r} (allowed: "
+                                      f"{', '.join(self.plant.pairings.get(mv, ()))})")
+        if structure == self.structure:
             return
+        old = self.structure
+        self.structure = structure
+        try:
+            new = self._bound(type(self.controller), self.controller.params)
+        finally:
+            self.structure = old
         was_auto = self.mode == "auto"
         logged = len(self.events)
         if was_auto:
             self.set_mode("manual")
-        self.loops = loops
+        self.structure, self.controller = structure, new
         self._reset_signals()
-        self._rebuild_controller_instance(len(loops))
-        self.xc = np.zeros(0 if self.controller.sampled else self.controller.n_states * len(loops))
+        self.xc = np.zeros(self._nxc(new))
         self.history.columns_changed(self.columns())
         if was_auto:
             self.set_mode("auto")
         # The loop is reopened and closed again only to re-pair it bumplessly: one event.
         del self.events[logged:]
-        self._log("pairing " + ", ".join(f"{mv} -> {pv}" for mv, pv in loops)
-                  + ("; r and e now refer to the new process variables" if len(loops) == 1
-                     else ""))
+        if structure.square:
+            text = "pairing " + ", ".join(f"{mv} -> {pv}" for mv, pv in structure.pairs)
+        else:
+            text = f"structure MVs {', '.join(structure.mvs)}; CVs {', '.join(structure.cvs)}"
+        self._log(text + ("; r and e now refer to the new process variables"
+                          if len(structure.cvs) == 1 else ""))
 
     def set_signal(self, target: str, signal: Signal) -> None:
         """Set a generator: ``setpoint:<pv>``, ``mv:<mv>`` or ``disturbance:<d>``."""
@@ -672,13 +830,13 @@ class Simulation:
 
     def clear(self) -> None:
         """Erase the history and restart from the initial state at t = 0."""
-        self.t = 0.0
         self.k = 0
         self._reset_state()
         if self.mode == "auto":
-            self._take_over(self.loop_signals())
-        self.history = History(self.columns(), self.settings.max_rows)
+            self._take_over(self.controller_signals())
+        self.history = self._new_history()
         self.events = []
+        self.overruns = (0, 0.0)
 
     # ------------------------------------------------------------------ copies for workers
     def snapshot(self) -> Simulation:
@@ -699,7 +857,6 @@ class Simulation:
         s._delay = copy.copy(self._delay)
         s.history = self.history.snapshot()
         s.events = list(self.events)
-        s._prog_cache = None
         return s
 
     # ------------------------------------------------------------------ description
@@ -712,9 +869,16 @@ class Simulation:
             "controller_params": dict(self.controller.params),
             "mode": self.mode,
             "pairing": [list(p) for p in self.loops],
+            "structure": {"mvs": list(self.structure.mvs), "cvs": list(self.structure.cvs)},
             "bias": dict(self.bias),
             "signals": {k: s.to_dict() for k, s in self.signals.items()},
             "solver": self.settings.table.name,
             "dt": self.settings.dt,
             "t": self.t,
         }
+
+
+def _names(plant: Plant) -> tuple[tuple[str, ...], ...]:
+    """Names of a plant's variables, group by group (equal: the same record columns)."""
+    return tuple(tuple(v.name for v in g) for g in
+                 (plant.states, plant.inputs, plant.outputs, plant.disturbances))

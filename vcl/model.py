@@ -130,6 +130,13 @@ class Variable:
     role: Role
     range: tuple[float, float] = (0.0, 1.0)
     description: str = ""
+    #: Recorded in the history and the export (a swarm records derived outputs instead of
+    #: every robot's state). A variable not recorded is not charted either.
+    recorded: bool = True
+    #: Chart pane the variable is drawn in ("" : the pane of its role).
+    group: str = ""
+    #: For a disturbance: whether a controller sees it (`vcl.controller.Signals.d`).
+    measured: bool = True
 
     def info(self) -> dict[str, object]:
         return {
@@ -140,6 +147,9 @@ class Variable:
             "role": self.role,
             "range": list(self.range),
             "description": self.description,
+            "recorded": self.recorded,
+            "group": self.group,
+            "measured": self.measured,
         }
 
 

@@ -68,6 +68,9 @@ class Plant:
     outputs: tuple[Variable, ...] = ()
     disturbances: tuple[Variable, ...] = ()
     pairings: Mapping[str, tuple[str, ...]] = {}
+    #: True when a controller may read the plant state (`vcl.controller.Signals.x`), as an
+    #: LQR or an MPC with full-state measurement would.
+    measurable_state: ClassVar[bool] = False
 
     def __init__(self, params: Mapping[str, float] | None = None) -> None:
         self.params: dict[str, float] = defaults(self.parameters)

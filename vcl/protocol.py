@@ -87,6 +87,14 @@ class SetPairing(_Msg):
     pairing: list[tuple[str, str]] = Field(min_length=1, max_length=32)
 
 
+class SetStructure(_Msg):
+    """The MVs a (multivariable) controller drives and the CVs it controls; not square."""
+
+    type: Literal["set_structure"]
+    mvs: list[str] = Field(min_length=1, max_length=256)
+    cvs: list[str] = Field(min_length=1, max_length=256)
+
+
 class SetBias(_Msg):
     type: Literal["set_bias"]
     mv: str
@@ -158,6 +166,7 @@ Inbound = Annotated[
     | SetController
     | SetMode
     | SetPairing
+    | SetStructure
     | SetBias
     | SetSignal
     | SetSetpoint
@@ -204,7 +213,7 @@ def parse_inbound(raw: str | bytes) -> Any:
 
 _TAGS = {
     "hello", "run", "stop", "clear", "set_params", "set_plant", "set_controller", "set_mode",
-    "set_pairing", "set_bias", "set_signal", "set_setpoint", "set_speed", "history", "analyse",
+    "set_pairing", "set_structure", "set_bias", "set_signal", "set_setpoint", "set_speed", "history", "analyse",
     "ping", "action",
 }
 

@@ -25,6 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from . import protocol as pm
+from .controller import ControlStructure
 from .engine import ConfigError, Diverged, Simulation
 from .export import column_info
 from .history import HistoryFull
@@ -52,6 +54,11 @@ log = logging.getLogger("vcl.sessions")
 MAX_QUEUED_FRAMES = 40
 ANALYSIS_DEBOUNCE = 0.03
 PROGRESS_INTERVAL = 0.1
+#: Rows a resumed page gets back at full resolution: as many as its chart keeps (chart.js
+#: MAX_ROWS); older rows come on request, thinned (``history`` with t0, t1, max_points).
+RESUME_ROWS = 20_000
+#: Seconds a structural change may take before the page is told that the session is preparing.
+PREPARING_NOTICE = 0.1
 
 
 class Locked(Exception):
@@ -137,6 +144,8 @@ class Session:
         self._task: asyncio.Task[None] | None = None
         self._analysis = _Analysis()
         self.action: str | None = None
+        #: What the session is preparing in a worker (a new structure compiling), or None.
+        self.preparing: str | None = None
         self.closed = False
 
     # ------------------------------------------------------------------ connection
@@ -209,6 +218,13 @@ class Session:
             stopped_reason=self.stopped_reason,
             dead_time=sim.dead_time(),
             controller_notes=notes,
+            # The declarations of the modules as built (a plant's size, a controller's
+            # parameters may follow structural parameters): the page builds its controls,
+            # signal targets and traces from these, never from a default instance.
+            plant_info=type(sim.plant).info(sim.plant),
+            controller_info=type(sim.controller).info(sim.controller),
+            preparing=self.preparing,
+            overruns={"count": sim.overruns[0], "worst": sim.overruns[1]},
         )
         return d
 
@@ -217,14 +233,20 @@ class Session:
 
     def history_message(self, reason: str, t0: float | None = None, t1: float | None = None,
                         max_points: int | None = None) -> dict[str, Any]:
-        h = self.sim.history
+        """A window of the history (``t0`` None: the last `RESUME_ROWS` rows, whole).
+
+        Costs what it returns, not what is recorded (`vcl.history.History.window`); reads a
+        snapshot, so a worker thread may build it while the run goes on.
+        """
+        sim = self.sim
+        h = sim.history.snapshot()
         if t0 is None:
-            cols, data = h.table()
+            start = max(sim.t - RESUME_ROWS * sim.settings.record_every * sim.settings.dt, 0.0)
+            cols, data = h.window(start, float("inf"), RESUME_ROWS)
         else:
-            cols, data = h.window(t0, t1 if t1 is not None else self.sim.t,
-                                  max_points or 2000)
+            cols, data = h.window(t0, t1 if t1 is not None else sim.t, max_points or 2000)
         return {"type": "history", "reason": reason, "columns": cols, "rows": data,
-                "t0": t0, "t1": t1, "t": self.sim.t, "epoch": self.epoch}
+                "t0": t0, "t1": t1, "t": sim.t, "epoch": self.epoch}
 
     # ------------------------------------------------------------------ the pacing task
     def start(self) -> None:
@@ -284,7 +306,10 @@ class Session:
                     anchor = (now - tick, self.sim.k, self.speed)
                     owed = tick * steps_per_s
                 cap = CATCH_UP * st.period_steps * max(self.speed, 1.0)
-                rows = self._advance_steps(int(min(max(owed, 0.0), cap)), budget)
+                n = int(min(max(owed, 0.0), cap))
+                # Whole record intervals only (the rest is owed to the next tick): chunks then
+                # keep to the few compiled shapes (vcl.engine.chunk_length).
+                rows = self._advance_steps(n - n % st.record_every, budget)
             if rows is not None:
                 try:
                     self._send_frame(rows)
@@ -368,27 +393,75 @@ class Session:
         ConfigError, ParameterError, UnknownModule, Locked, ValueError
             Turned into an "error" message by the connection; nothing else changes.
         """
-        kind = msg.type
-        handler = getattr(self, f"_on_{kind}", None)
-        if handler is None:
-            raise ConfigError("type", f"{kind!r} is not accepted at this point")
-        result = handler(msg)
-        if asyncio.iscoroutine(result):
-            await result
+        match msg:
+            case pm.Hello():
+                raise ConfigError("type", "hello is only accepted as the first message")
+            case pm.Ping():
+                self.send({"type": "pong", "t": self.sim.t})
+            case pm.Run() | pm.Stop():
+                self.set_running(isinstance(msg, pm.Run))
+                self.send_state()
+            case pm.Clear():
+                self._on_clear(msg)
+            case pm.SetSpeed():
+                self.speed = float(msg.factor)
+                self.send_state()
+            case pm.SetParams():
+                await self._on_set_params(msg)
+            case pm.SetPlant():
+                await self._on_set_plant(msg)
+            case pm.SetController():
+                await self._on_set_controller(msg)
+            case pm.SetMode():
+                await self._on_set_mode(msg)
+            case pm.SetPairing():
+                await self._on_set_pairing(msg)
+            case pm.SetStructure():
+                await self._on_set_structure(msg)
+            case pm.SetBias():
+                self.sim.set_bias(msg.mv, msg.value)
+                self.send_state()
+            case pm.SetSignal():
+                self.sim.set_signal(msg.target, _signal(msg.signal.model_dump()))
+                self.send_state()
+            case pm.SetSetpoint():
+                self._on_set_setpoint(msg)
+            case pm.HistoryRequest():
+                await self._on_history(msg)
+            case pm.Analyse():
+                self._on_analyse(msg)
+            case pm.RunAction():
+                self._on_action(msg)
+            case _:
+                raise ConfigError("type", f"{msg.type!r} is not accepted at this point")
 
-    def _on_hello(self, msg: Any) -> None:
-        raise ConfigError("type", "hello is only accepted as the first message")
+    async def _prepared(self, what: str, change: Callable[[Simulation], None]) -> None:
+        """Apply a change that may need a new compiled structure, compiling it off the loop.
 
-    def _on_ping(self, msg: Any) -> None:
-        self.send({"type": "pong", "t": self.sim.t})
+        The change is first made on a copy in the compile worker, which compiles and warms the
+        new structure into the shared cache; meanwhile the session runs on with its old program
+        and says that it is preparing. Then the change is made here, where it finds everything
+        compiled. A change that fails in the worker leaves the session exactly as it was.
+        """
+        snap = snapshot(self.sim)
 
-    def _on_run(self, msg: Any) -> None:
-        self.set_running(True)
-        self.send_state()
+        def rehearse() -> None:
+            change(snap)
+            snap.prepare()
 
-    def _on_stop(self, msg: Any) -> None:
-        self.set_running(False)
-        self.send_state()
+        fut = asyncio.get_running_loop().run_in_executor(self.manager.compiler, rehearse)
+        # Only a change that takes a while is announced: the usual one (a program already
+        # compiled) answers with one state message, as any other change does.
+        done, _ = await asyncio.wait({fut}, timeout=PREPARING_NOTICE)
+        if not done:
+            self.preparing = what
+            self.send_state()
+        try:
+            await fut
+        finally:
+            self.preparing = None
+        if not self.closed:
+            change(self.sim)
 
     def _on_clear(self, msg: Any) -> None:
         self.sim.clear()
@@ -397,21 +470,38 @@ class Session:
         self.send_state()
         self.request_analysis()
 
-    def _on_set_speed(self, msg: Any) -> None:
-        self.speed = float(msg.factor)
-        self.send_state()
-
-    def _on_set_params(self, msg: Any) -> None:
+    async def _on_set_params(self, msg: Any) -> None:
         locks = self.manager.settings.locks
-        if msg.target == "plant":
-            if locks.plant_params:
-                raise Locked("values", "changing the plant parameters")
-            self.sim.set_plant_params(msg.values)
+        locked = locks.plant_params if msg.target == "plant" else locks.controller_params
+        if locked:
+            raise Locked("values", f"changing the {msg.target} parameters")
+
+        def change(sim: Simulation) -> None:
+            if msg.target == "plant":
+                sim.set_plant_params(msg.values)
+            else:
+                sim.set_controller_params(msg.values)
+
+        if self._structural(msg.target, msg.values):
+            await self._prepared(f"rebuilding the {msg.target}", change)
         else:
-            if locks.controller_params:
-                raise Locked("values", "changing the controller parameters")
-            self.sim.set_controller_params(msg.values)
+            change(self.sim)
         self.changed()
+
+    def _structural(self, target: str, values: dict[str, float]) -> bool:
+        """Whether a parameter change may need a new compiled program (a rebuild, or a dead
+        time that appears or vanishes)."""
+        module = self.sim.plant if target == "plant" else self.sim.controller
+        declared = {p.name: p for p in module.parameters}
+        if any(name in declared and not declared[name].live for name in values):
+            return True
+        if target == "plant":
+            new = {**module.params, **{k: v for k, v in values.items() if k in declared}}
+            try:
+                return (module.dead_time(new) > 0) != (self.sim.dead_time() > 0)
+            except Exception:  # noqa: BLE001 - the change itself will say what is wrong
+                return False
+        return False
 
     def _check_swap(self, kind: str, lock: str | None, name: str) -> None:
         """Refuse a plant or controller swap that a lock forbids or a running action needs."""
@@ -420,44 +510,54 @@ class Session:
         if self.action is not None:
             raise ConfigError("name", f"the action {self.action!r} is still running")
 
-    def _on_set_plant(self, msg: Any) -> None:
+    async def _on_set_plant(self, msg: Any) -> None:
         self._check_swap("plant", self.manager.settings.locks.plant, msg.name)
         cls = self.manager.registry.plant(msg.name)
         if cls is type(self.sim.plant):
             self.send_state()
             return
-        self.sim.set_plant(cls)
+        lock = self.manager.settings.locks.mode
+
+        def change(sim: Simulation) -> None:
+            sim.set_plant(cls)
+            if lock is not None and sim.mode != lock:
+                sim.set_mode(lock)
+
+        await self._prepared(f"switching to the plant {cls.title or cls.name}", change)
         self.epoch += 1
-        self._apply_mode_lock()
         self.changed()
 
-    def _on_set_controller(self, msg: Any) -> None:
+    async def _on_set_controller(self, msg: Any) -> None:
         self._check_swap("controller", self.manager.settings.locks.controller, msg.name)
         cls = self.manager.registry.controller(msg.name)
         if cls is not type(self.sim.controller):
-            self.sim.set_controller(cls)
+            await self._prepared(f"switching to the controller {cls.title or cls.name}",
+                                 lambda sim: sim.set_controller(cls))
         self.changed()
 
-    def _on_set_mode(self, msg: Any) -> None:
+    async def _on_set_mode(self, msg: Any) -> None:
         lock = self.manager.settings.locks.mode
         if lock is not None and msg.mode != lock:
             raise Locked("mode", f"the mode ({lock})")
-        self.sim.set_mode(msg.mode)
+        if msg.mode != self.sim.mode:
+            await self._prepared("closing the loop" if msg.mode == "auto" else
+                                 "opening the loop", lambda sim: sim.set_mode(msg.mode))
         self.changed()
 
-    def _on_set_pairing(self, msg: Any) -> None:
+    async def _on_set_pairing(self, msg: Any) -> None:
         if self.manager.settings.locks.pairing:
             raise Locked("pairing", "the pairing")
-        self.sim.set_pairing(tuple((mv, pv) for mv, pv in msg.pairing))
+        loops = tuple((mv, pv) for mv, pv in msg.pairing)
+        await self._prepared("re-pairing the loops", lambda sim: sim.set_pairing(loops))
         self.changed()
 
-    def _on_set_bias(self, msg: Any) -> None:
-        self.sim.set_bias(msg.mv, msg.value)
-        self.send_state()
-
-    def _on_set_signal(self, msg: Any) -> None:
-        self.sim.set_signal(msg.target, _signal(msg.signal.model_dump()))
-        self.send_state()
+    async def _on_set_structure(self, msg: Any) -> None:
+        if self.manager.settings.locks.pairing:
+            raise Locked("pairing", "the control structure")
+        structure = ControlStructure(tuple(msg.mvs), tuple(msg.cvs))
+        await self._prepared("changing the control structure",
+                             lambda sim: sim.set_structure(structure))
+        self.changed()
 
     def _on_set_setpoint(self, msg: Any) -> None:
         pvs = [pv for _, pv in self.sim.loops]
@@ -468,10 +568,16 @@ class Session:
         self.sim.set_signal(f"setpoint:{pv}", Signal(kind="constant", offset=float(msg.value)))
         self.send_state()
 
-    def _on_history(self, msg: Any) -> None:
+    async def _on_history(self, msg: Any) -> None:
         if msg.t1 < msg.t0:
             raise ConfigError("t1", "must not be before t0")
-        self.send(self.history_message("request", msg.t0, msg.t1, msg.max_points))
+        # In a worker: a window costs what it returns, but 4,000 rows of a wide record still
+        # take milliseconds to gather and encode, which no other session should wait for.
+        text = await asyncio.get_running_loop().run_in_executor(
+            self.manager.executor,
+            lambda: dumps(self.history_message("request", msg.t0, msg.t1, msg.max_points)))
+        if self._send is not None:
+            self._send(text, False)
 
     def _on_analyse(self, msg: Any) -> None:
         if self.manager.analyse is None:
@@ -630,6 +736,9 @@ class SessionManager:
         self.settings = settings
         self.sessions: dict[str, Session] = {}
         self.executor = ThreadPoolExecutor(max_workers=2, thread_name_prefix="vcl-worker")
+        # One compile at a time, apart from the analyses: a class switching plants queues its
+        # compiles here, and an analysis never waits behind a compile of seconds.
+        self.compiler = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vcl-compile")
         self.analyse = _find_analyse()
         self._expiry: dict[str, asyncio.TimerHandle] = {}
 
@@ -737,6 +846,7 @@ class SessionManager:
             await session.close()
         self.sessions.clear()
         self.executor.shutdown(wait=False, cancel_futures=True)
+        self.compiler.shutdown(wait=False, cancel_futures=True)
 
 
 # Errors a message can cause; the connection turns them into an "error" reply.

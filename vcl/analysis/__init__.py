@@ -363,8 +363,9 @@ def _root_locus(Ltf: control.TransferFunction | None, ctrl: Any, closed_poles: n
     rl = control.root_locus_map(Ltf, gains=_RL_GAINS)
     loci = np.asarray(rl.loci)
     present = closed_poles if closed else loci[int(np.argmin(np.abs(_RL_GAINS - 1.0)))]
-    gain_name = "Kc" if "Kc" in ctrl.params else None
-    g0 = float(ctrl.params["Kc"]) if gain_name else 1.0
+    # The controller names the gain its root locus varies; without one, a factor on the law.
+    gain_name = ctrl.gain_parameter if ctrl.gain_parameter in ctrl.params else None
+    g0 = float(ctrl.params[gain_name]) if gain_name else 1.0
     return {
         "gains": _RL_GAINS * g0,
         "gain_name": gain_name or "gain factor",

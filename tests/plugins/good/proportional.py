@@ -12,8 +12,8 @@ class Proportional(Controller):
     doc = "$$u = \\bar u + K_c e$$"
     parameters = (Parameter("Kc", "Kc", "", 1.0, -1e3, 1e3, "Gain"),)
 
-    def output(self, xc, r, y, bias, p, dt):
-        return [bias[j] + p["Kc"] * (r[j] - y[j]) for j in range(self.n_loops)]
+    def output(self, xc, sig, p, dt):
+        return [sig.bias[j] + p["Kc"] * (sig.r[j] - sig.y[j]) for j in range(self.n_loops)]
 
     def initial_state(self, sig, p, dt):
         # No state to absorb the jump: move the bias (manual reset).
