@@ -270,6 +270,8 @@ def exact_delay_poles(ls: LoopSystem, guesses: np.ndarray) -> tuple[np.ndarray, 
         s = s0
         ok = False
         for _ in range(60):
+            if -ls.theta * s.real > 700:
+                break  # e^{-theta s} overflows: a pole far to the left, kept as Padé's
             E = np.exp(-ls.theta * s)
             R = np.linalg.inv(eye_m - E * Duw)
             Q = E * R
