@@ -213,8 +213,8 @@ def parse_inbound(raw: str | bytes) -> Any:
 
 _TAGS = {
     "hello", "run", "stop", "clear", "set_params", "set_plant", "set_controller", "set_mode",
-    "set_pairing", "set_structure", "set_bias", "set_signal", "set_setpoint", "set_speed", "history", "analyse",
-    "ping", "action",
+    "set_pairing", "set_structure", "set_bias", "set_signal", "set_setpoint", "set_speed",
+    "history", "analyse", "ping", "action",
 }
 
 
