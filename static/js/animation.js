@@ -86,16 +86,9 @@ function makeBinder(onSetpoint) {
 }
 
 async function loadModule(url) {
-  // Import through a Blob so the module works whatever content type the server gives it.
-  const res = await fetch(url);
-  if (!res.ok) throw new Error(`${url}: HTTP ${res.status}`);
-  const blob = new Blob([await res.text()], { type: "text/javascript" });
-  const href = URL.createObjectURL(blob);
-  try {
-    return await import(href);
-  } finally {
-    URL.revokeObjectURL(href);
-  }
+  // A plain import: the server sends animations as text/javascript, and the page's
+  // Content-Security-Policy runs scripts from the server's own URLs only (no blob: URLs).
+  return await import(url);
 }
 
 export class Animation {
