@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from vcl.checks import check_controller, check_plant
-from vcl.engine import EngineSettings, Simulation
+from vcl.engine import ConfigError, EngineSettings, Simulation
 from vcl.registry import Registry
 from vcl.signals import Signal
 
@@ -51,7 +51,17 @@ def test_plant_keeps_the_contract(name):
 
 @pytest.mark.parametrize("name", sorted(REG.controllers))
 def test_controller_keeps_the_contract(name):
+    """Checked, then run on every plant it can be built for (an LQR needs the plant state:
+    not the DC motor, whose current is not an output); there must be one."""
     cls = REG.controllers[name]
     check_controller(cls)
-    sim = short_run(REG.plant("dc_motor"), cls)
-    assert sim.mode == "auto"
+    ran = []
+    for plant in sorted(REG.plants):
+        try:
+            Simulation(REG.plant(plant)(), cls())
+        except ConfigError:
+            continue
+        sim = short_run(REG.plant(plant), cls)
+        assert sim.mode == "auto"
+        ran.append(plant)
+    assert ran, f"{name} cannot be built for any registered plant"

@@ -115,13 +115,10 @@ class _ProbePlant(Plant):
     """``n`` first-order lags (``u_j -> y_j``): the plant a controller is checked against."""
 
     name, title, doc = "contract_probe", "Contract probe", "n first-order lags."
-
-    def __init__(self, n: int) -> None:
-        self.n = n
-        super().__init__()
+    parameters = (Parameter("n", "n", "", 1, 1, 64, "Number of lags", live=False, kind="int"),)
 
     def build(self) -> None:
-        n = self.n
+        n = self.n = int(self.params["n"])
         self.states = tuple(Variable(f"y{j}", f"y{j}", "", "#1f77b4", "state") for j in range(n))
         self.inputs = tuple(Variable(f"u{j}", f"u{j}", "", "#d62728", "mv") for j in range(n))
         self.outputs = self.states
@@ -142,7 +139,7 @@ def check_controller(cls: type[Controller]) -> None:
     rng = np.random.default_rng(0)
     dt = 1e-3
     for n in (1, 2):
-        plant = _ProbePlant(n)
+        plant = _ProbePlant({"n": n})
         structure = ControlStructure.from_pairs(plant.default_pairing())
         try:
             ctrl = cls(plant=plant, structure=structure)

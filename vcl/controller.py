@@ -154,6 +154,9 @@ class Controller:
     decentralised: ClassVar[bool] = True
     n_states: ClassVar[int] = 0
     gain_parameter: ClassVar[str | None] = None
+    #: True when the compiled law depends on the plant's parameters (an LQR gain solved from
+    #: the plant's model): every plant parameter change then rebuilds the controller.
+    follows_plant: ClassVar[bool] = False
     actions: ClassVar[tuple[Action, ...]] = ()
 
     def __init__(
@@ -161,7 +164,12 @@ class Controller:
         params: Mapping[str, float] | None = None,
         plant: Any = None,
         structure: ControlStructure | None = None,
+        *,
+        carry: bool = False,
     ) -> None:
+        """Build for ``plant`` and ``structure``; ``carry``: ``params`` come from the controller
+        being rebuilt, and those the new build no longer declares (a weight of a CV that is
+        gone) are dropped instead of refused."""
         self.structure = structure or ControlStructure(("u",), ("y",))
         if self.decentralised and not self.structure.square:
             raise ValueError(f"{self.name} controls one CV per MV: give it as many CVs "
@@ -172,7 +180,11 @@ class Controller:
         if plant is not None:
             self.build(plant)
         self.params: dict[str, float] = defaults(self.parameters)
-        self.params.update(validate_params(self.parameters, params or {}))
+        given = dict(params or {})
+        if carry:
+            declared = {q.name for q in self.parameters}
+            given = {k: v for k, v in given.items() if k in declared}
+        self.params.update(validate_params(self.parameters, given))
         self.check_params(self.params)
         self._conversion: tuple[tuple[str, ...], dict[str, float]] | None = None
 
@@ -189,7 +201,9 @@ class Controller:
         """
 
     def plant_changed(self, plant: Any) -> None:
-        """A live parameter of ``plant`` changed (an MPC re-linearises its model here)."""
+        """A live parameter of ``plant`` changed (an MPC re-linearises its model here).
+
+        Not called when `follows_plant` is set: the controller is rebuilt instead."""
 
     @classmethod
     def check_params(cls, params: Mapping[str, float]) -> None:
@@ -216,7 +230,12 @@ class Controller:
         self._conversion = (tuple(notes), dict(self.params)) if notes else None
 
     def structure_key(self) -> tuple[float, ...]:
-        return tuple(self.params[p.name] for p in self.parameters if not p.live)
+        """Values the compiled law depends on beyond the live parameters (equal keys share
+        compiled code): the structural parameters, and the plant's when `follows_plant`."""
+        own = tuple(self.params[p.name] for p in self.parameters if not p.live)
+        if self.follows_plant and self.plant is not None:
+            return own + tuple(sorted(self.plant.params.items()))
+        return own
 
     def param_vector(self) -> np.ndarray:
         return np.array([self.params[p.name] for p in self.parameters], dtype=float)

@@ -224,7 +224,7 @@ class Simulation:
         #: Changes made during the run, (t, text): the export lists them (values at a time).
         self.events: list[tuple[float, str]] = []
         self._reset_signals()
-        self.controller = self._bound(type(controller), controller.params)
+        self.controller = self._bound(type(controller), controller.params, carry=True)
         self._reset_state()
         self.history = self._new_history()
         #: Samples of a sampled controller that took longer than its budget: (count, worst s).
@@ -256,10 +256,11 @@ class Simulation:
         cols = self.columns()
         return History(cols, max(self._settings.max_cells // len(cols), 1))
 
-    def _bound(self, cls: type[Controller], params: Mapping[str, float] | None) -> Controller:
-        """``cls`` built for the present plant and structure."""
+    def _bound(self, cls: type[Controller], params: Mapping[str, float] | None,
+               carry: bool = False) -> Controller:
+        """``cls`` built for the present plant and structure (``carry``: a rebuild)."""
         try:
-            return cls(params or {}, plant=self.plant, structure=self.structure)
+            return cls(params or {}, plant=self.plant, structure=self.structure, carry=carry)
         except ParameterError as exc:
             raise ConfigError(f"controller.{exc.name}", exc.message) from None
         except ValueError as exc:
@@ -401,12 +402,17 @@ class Simulation:
     def _sampled_auto(self) -> bool:
         return self.mode == "auto" and self.controller.sampled
 
-    def controller_signals(self, preview: int = 1) -> Signals:
+    def controller_signals(self, preview: int = 1,
+                           probed: tuple[np.ndarray, np.ndarray] | None = None) -> Signals:
         """What the controller sees now (numbers): set points (and ``preview`` rows of them
-        at the controller's sample time), CVs, outputs, measured disturbances, state, MVs."""
-        u, y = self.probe()
-        w = self.wiring()
+        at the controller's sample time), CVs, outputs, measured disturbances, state, MVs.
+
+        ``probed``: the MVs and outputs of `probe`, taken before a change of structure.
+        """
+        u, y = probed if probed is not None else self.probe()
         st = self.structure
+        mvs = [v.name for v in self.plant.inputs]
+        outs = [v.name for v in self.plant.outputs]
         t = self.t
         r = np.array([float(self.signals[f"setpoint:{cv}"](t)) for cv in st.cvs])
         if preview > 1:
@@ -418,8 +424,9 @@ class Simulation:
         d = np.array([float(self.signals[f"disturbance:{v.name}"](t))
                       for v in self.plant.disturbances if v.measured])
         x = self.x.copy() if self.plant.measurable_state else None
-        return Signals(r=r, y=y[list(w.cv_idx)], bias=self._bias_vector(), outputs=y, d=d, x=x,
-                       u=u[list(w.mv_idx)], preview=rows, t=t)
+        return Signals(r=r, y=y[[outs.index(c) for c in st.cvs]], bias=self._bias_vector(),
+                       outputs=y, d=d, x=x, u=u[[mvs.index(m) for m in st.mvs]], preview=rows,
+                       t=t)
 
     # ------------------------------------------------------------------ advancing
     def advance(self, n_steps: int) -> np.ndarray:
@@ -631,6 +638,15 @@ class Simulation:
             self._log(f"plant {name} = {value:.10g}")
         if structural:
             self.set_plant(type(self.plant), new)
+        elif self.controller.follows_plant:
+            # Its compiled law was solved from the plant's model: rebuild it (bumpless).
+            old = self.plant.params
+            self.plant.params = new
+            try:
+                self.set_controller(type(self.controller), self.controller.params)
+            except ConfigError:
+                self.plant.params = old
+                raise
         else:
             self.plant.params = new
             self.controller.plant_changed(self.plant)
@@ -670,17 +686,34 @@ class Simulation:
     def set_controller(
         self, cls: type[Controller], params: Mapping[str, float] | None = None
     ) -> None:
-        """Swap the controller mid-run; in Auto the new one takes over bumplessly."""
-        new = self._bound(cls, params)
-        sig = self.controller_signals() if self.mode == "auto" else None
-        if self.mode == "auto" and not self.controller.sampled:
-            self.u_hold = self.probe()[0]
+        """Swap the controller mid-run; in Auto the new one takes over bumplessly.
+
+        A decentralised controller taking over a non-square structure gets the plant's default
+        pairing.
+        """
+        probed = self.probe() if self.mode == "auto" else None
+        old_structure = self.structure
+        if cls.decentralised and not old_structure.square:
+            self.structure = ControlStructure.from_pairs(self.plant.default_pairing())
+        try:
+            new = self._bound(cls, params)
+        except ConfigError:
+            self.structure = old_structure
+            raise
+        if self.structure != old_structure:
+            self._reset_signals()
+        sig = self.controller_signals(probed=probed) if probed is not None else None
+        if probed is not None and not self.controller.sampled:
+            self.u_hold = probed[0]
         if sig is not None and cls is type(self.controller) and not new.sampled:
             sig.xc = self.xc.copy()  # a rebuild of the same controller may keep its states
         if cls is not type(self.controller):
             self._log(f"controller {self.controller.name} -> {new.name}")
         self.controller = new
         self.xc = np.zeros(self._nxc(new))
+        if self.structure != old_structure:
+            self.history.columns_changed(self.columns())
+            self._log("pairing " + ", ".join(f"{m} -> {c}" for m, c in self.structure.pairs))
         if sig is not None:
             self._take_over(sig)
 
@@ -700,7 +733,7 @@ class Simulation:
         if same:
             old, self.plant = self.plant, new
             try:
-                ctrl = self._bound(type(self.controller), self.controller.params)
+                ctrl = self._bound(type(self.controller), self.controller.params, carry=True)
             except ConfigError:
                 self.plant = old
                 raise
@@ -712,7 +745,8 @@ class Simulation:
             return
         structure = ControlStructure.from_pairs(new.default_pairing())
         try:
-            ctrl = type(self.controller)(self.controller.params, plant=new, structure=structure)
+            ctrl = type(self.controller)(self.controller.params, plant=new, structure=structure,
+                                         carry=True)
         except (ParameterError, ValueError) as exc:
             raise ConfigError("plant", f"the controller {self.controller.name} cannot be built "
                               f"for the plant {new.name}: {exc}") from None
@@ -782,7 +816,7 @@ class Simulation:
         old = self.structure
         self.structure = structure
         try:
-            new = self._bound(type(self.controller), self.controller.params)
+            new = self._bound(type(self.controller), self.controller.params, carry=True)
         finally:
             self.structure = old
         was_auto = self.mode == "auto"

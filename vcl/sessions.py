@@ -496,6 +496,8 @@ class Session:
         if any(name in declared and not declared[name].live for name in values):
             return True
         if target == "plant":
+            if self.sim.controller.follows_plant:
+                return True  # the controller is rebuilt for the new plant model
             new = {**module.params, **{k: v for k, v in values.items() if k in declared}}
             try:
                 return (module.dead_time(new) > 0) != (self.sim.dead_time() > 0)
