@@ -63,19 +63,19 @@ def test_delayed_step_of_a_double_integral_controller():
     """A PI² loop (Kc + Ki1/s + Ki2/s², as a PID cannot be): the same solver, another structure."""
     import control
 
-    from vcl.analysis.loop import _delay_loop_step
+    from vcl.analysis.loop import _delay_loop_step, error_feedback
 
     K, tau, theta, kc, k1, k2 = 1.0, 10.0, 2.5, 3.0, 0.35, 0.053
-    C = control.ss(control.tf([kc, k1, k2], [1.0, 0.0, 0.0]))
+    C = error_feedback(control.tf([kc, k1, k2], [1.0, 0.0, 0.0]), [0], 1)
     G = control.ss(control.tf([K], [tau, 1.0]))
     n, h = 100, theta / 100
     steps = int(200.0 / h)
-    y = _delay_loop_step(C, G, n, h, steps, 0)
+    y = _delay_loop_step(C, G, n, h, steps, 0, [0])
     t = np.arange(steps + 1) * h
     ref = fopdt_pi2(K, tau, theta, kc, k1, k2).simulate(lambda s: 1.0 if s >= 0 else 0.0, t)
     assert np.max(np.abs(y - ref)) < 5e-5
     # Halving the samples multiplies the error by about 4: an O(h²) method, as the note says.
-    y2 = _delay_loop_step(C, G, n // 2, 2 * h, steps // 2, 0)
+    y2 = _delay_loop_step(C, G, n // 2, 2 * h, steps // 2, 0, [0])
     e1, e2 = np.max(np.abs(y - ref)), np.max(np.abs(y2 - ref[::2]))
     assert 3.0 < e2 / e1 < 5.0
 

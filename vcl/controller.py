@@ -32,7 +32,8 @@ import numpy as np
 
 from .model import Parameter, defaults, validate_params
 
-__all__ = ["Controller", "ControlStructure", "Signals", "Action", "ActionResult"]
+__all__ = ["Controller", "ControlStructure", "Signals", "Action", "ActionResult",
+           "error_feedback"]
 
 Sym = Any
 
@@ -287,18 +288,8 @@ class Controller:
         tf = self.transfer_function(p, dt)
         if tf is None or self.plant is None:
             return None
-        import control
-
         names = [v.name for v in self.plant.outputs]
-        n, ny = len(self.structure.mvs), len(names)
-        c1 = control.ss(tf)
-        blocks = control.append(*([c1] * n)) if n > 1 else c1
-        sel = np.zeros((n, ny))
-        for j, cv in enumerate(self.structure.cvs):
-            sel[j, names.index(cv)] = 1.0
-        # e = r - y_cv: the error's input matrix, then [I, -S] maps [r; y] onto it.
-        E = np.hstack([np.eye(n), -sel])
-        return control.ss(blocks.A, blocks.B @ E, blocks.C, blocks.D @ E, blocks.dt)
+        return error_feedback(tf, [names.index(cv) for cv in self.structure.cvs], len(names))
 
     # -- notes ---------------------------------------------------------------------------------
     def notes(self) -> list[str]:
@@ -338,3 +329,18 @@ class Controller:
             "actions": [{"name": a.name, "label": a.label, "description": a.description}
                         for a in cls.actions],
         }
+
+
+def error_feedback(C: Any, cv_rows: list[int], ny: int) -> Any:
+    """The decentralised law ``u_j = C (r_j - y_{cv_j})`` as a ``control.StateSpace`` from
+    ``[r (CVs); y (all ny outputs)]`` to the MVs (``cv_rows``: the outputs that are the CVs)."""
+    import control
+
+    c1 = control.ss(C)
+    n = len(cv_rows)
+    blocks = control.append(*([c1] * n)) if n > 1 else c1
+    sel = np.zeros((n, ny))
+    sel[np.arange(n), cv_rows] = 1.0
+    # e = r - y_cv: [I, -S] maps [r; y] onto the errors the blocks act on.
+    E = np.hstack([np.eye(n), -sel])
+    return control.ss(blocks.A, blocks.B @ E, blocks.C, blocks.D @ E, blocks.dt)

@@ -147,7 +147,7 @@ def _operating_point(sim: Any) -> tuple[control.StateSpace, OperatingPoint]:
 
 
 def _display_index(sim: Any, pv: str | None) -> int:
-    pvs = [y for _, y in sim.loops]
+    pvs = list(sim.structure.cvs)
     if pv is None:
         return 0
     if pv not in pvs:
@@ -181,7 +181,7 @@ def analyse(sim: Any, pv: str | None = None) -> dict[str, Any]:
     model, point = _operating_point(sim)
     key = (
         type(plant), tuple(sorted(plant.params.items())), plant.structure_key(),
-        type(ctrl), tuple(sorted(ctrl.params.items())), sim.mode, tuple(sim.loops), display,
+        type(ctrl), tuple(sorted(ctrl.params.items())), sim.mode, sim.structure, display,
         sim.settings.dt, None if point.exact else (point.x, point.u, point.d),
     )
     try:
@@ -202,22 +202,24 @@ def _analyse(sim: Any, full: control.StateSpace, point: OperatingPoint,
     plant, ctrl = sim.plant, sim.controller
     mvs = [v.name for v in plant.inputs]
     pvs = [v.name for v in plant.outputs]
-    mv_idx = [mvs.index(m) for m, _ in sim.loops]
-    pv_idx = [pvs.index(y) for _, y in sim.loops]
-    G = control.ss(full.A, full.B[:, mv_idx], full.C[pv_idx, :], full.D[pv_idx][:, mv_idx])
+    st = sim.structure
+    mv_idx = [mvs.index(m) for m in st.mvs]
+    G = control.ss(full.A, full.B[:, mv_idx], full.C, full.D[:, mv_idx])
+    cv_rows = [pvs.index(c) for c in st.cvs]
     theta = float(plant.dead_time(plant.params))
     notes = [point.describe(plant)]
 
     want_closed = sim.mode == "auto"
     dt = float(ctrl.sample_time(ctrl.params)) if ctrl.sampled else 0.0
-    C = ctrl.transfer_function(ctrl.params, dt or sim.settings.dt)
-    if want_closed and C is None:
-        notes.append(f"the controller {ctrl.title} has no transfer function: the plant alone "
+    K = ctrl.linear_model(ctrl.params, dt or sim.settings.dt)
+    if want_closed and K is None:
+        notes.append(f"the controller {ctrl.title} has no linear model: the plant alone "
                      "is analysed although the loop is closed")
-    closed = want_closed and C is not None
-    ls = build_loop(G, C, closed=closed, display=display, theta=theta,
-                    dt=dt if closed else 0.0)
-    mv, pv = sim.loops[display]
+    closed = want_closed and K is not None
+    mv_of = min(display, len(st.mvs) - 1)  # the MV paired with the CV shown
+    ls = build_loop(G, K, closed=closed, display=display, mv=mv_of, cv_rows=cv_rows,
+                    theta=theta, dt=dt if closed else 0.0)
+    mv, pv = st.mvs[mv_of], st.cvs[display]
     mv_var = plant.inputs[mvs.index(mv)]
     pv_var = plant.outputs[pvs.index(pv)]
     var = "z" if ls.discrete else "s"
@@ -237,7 +239,7 @@ def _analyse(sim: Any, full: control.StateSpace, point: OperatingPoint,
                      f"order {ls.pade_order} of the dead time")
     elif theta > 0 and not ls.discrete:
         # Shown with its exact e^{-theta s}: the rational part is the delay-free plant.
-        H = _tf_data(element(G, display, display), var, "G", theta)
+        H = _tf_data(element(G, cv_rows[display], mv_of), var, "G", theta)
     zeros = np.array([complex(z["re"], z["im"]) for z in H["zeros"]])
 
     # The verdict is the whole system's: a hidden mode that grows makes it unstable although
@@ -346,12 +348,12 @@ def _ratio_unit(num: str, den: str) -> str:
 def _loop_tf(ls: LoopSystem) -> control.TransferFunction | None:
     """Minimal rational loop transfer function of the displayed loop (in Manual: the loop the
     controller would make if it were switched to Auto)."""
-    if ls.controller is None:
-        return None
     L = ls.loop
     if L is None:
-        L = build_loop(ls.G, ls.controller, closed=True, display=ls.display,
-                       theta=ls.theta, dt=0.0).loop
+        if ls.K is None:
+            return None
+        L = build_loop(ls.G, ls.K, closed=True, display=ls.display, mv=ls.mv,
+                       cv_rows=ls.cv_rows, theta=ls.theta, dt=float(ls.K.dt or 0.0)).loop
     return _minimal_tf(L)
 
 

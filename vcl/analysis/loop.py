@@ -1,23 +1,26 @@
 """The system the Analysis tab studies: the plant alone (Manual) or the closed loop (Auto).
 
-Everything here is built with python-control from the plant's linear model restricted to the
-loops' MVs and PVs (``G``, square, one row and column per loop) and the controller's per-loop
-transfer function ``C``, applied to every loop (a diagonal multiloop controller).
+Everything here is built with python-control from the plant's linear model (``G``: from the MVs
+the controller drives to every plant output) and the controller's linear model (``K``: from
+``[r (CVs); y (all outputs)]`` to the MVs, `vcl.Controller.linear_model`). Any linear
+controller is closed the same way, by one interconnection (`interconnect`): a decentralised PID
+is the case of a block-diagonal ``K`` acting on ``r - y_cv``, an LQR a full one.
 
 Three representations are kept, each used where it is exact:
 
-* **rational** (``model``, ``loop``): state space or transfer function without dead time, or with
-  the dead time replaced by a Padé approximation (continuous) or by ``z^-N`` (discrete). Poles,
-  zeros, the displayed transfer function and the root locus come from it.
+* **rational** (``model``, ``loop``): state space without dead time, or with the dead time
+  replaced by a Padé approximation (continuous) or by ``z^-N`` (discrete). Poles, zeros, the
+  displayed transfer function and the root locus come from it.
 * **frequency** (`LoopSystem.frequency`): ``G(jw) e^{-jw theta}`` with the exact delay, closed with
-  ``C(jw)`` frequency by frequency; Bode, Nyquist, Nichols, bandwidth and margins come from it.
-* **time** (`LoopSystem.step`): the delayed step response; exact in open loop (a shift), and in
-  closed loop with a dead time that of the delay-differential loop on a grid where the delay is
-  a whole number of samples, the delayed MV linear between samples (`_delay_loop_step`).
+  ``K(jw)`` frequency by frequency; Bode, Nyquist, Nichols, bandwidth and margins come from it.
+* **time** (`LoopSystem.step`): the exact delayed step response; in closed loop with a dead time
+  the delay-differential loop is propagated sample by sample (`_delay_loop_step`).
 
-In Auto the loop transfer function of the displayed loop is taken with the other loops closed
-("sequential loop closing"): ``L_j = C g_jj^eff``, so ``1 + L_j = 0`` gives the poles of the
-whole multiloop system and its root locus runs through them at the present gain.
+In Auto the loop transfer function of the displayed loop is the one seen at its MV with every
+other MV's loop closed: ``L_j = -(M_jj + M_jo (I - M_oo)^{-1} M_oj)``, ``M = K_y G``, so
+``1 + L_j = 0`` gives the poles of the whole multiloop system and its root locus runs through
+them at the present gain (for a decentralised controller, ``L_j = C g_jj^eff``: sequential loop
+closing).
 """
 
 from __future__ import annotations
@@ -28,7 +31,10 @@ import control
 import numpy as np
 import scipy.linalg
 
-__all__ = ["LoopSystem", "PADE_ORDER", "build_loop", "element", "pade_ss", "visible_poles"]
+from ..controller import error_feedback
+
+__all__ = ["LoopSystem", "PADE_ORDER", "build_loop", "element", "interconnect", "pade_ss",
+           "visible_poles"]
 
 #: Order of the Padé approximation of a dead time, used for poles, zeros and the root locus only.
 PADE_ORDER = 4
@@ -42,11 +48,58 @@ def element(sys: control.StateSpace, i: int, j: int) -> control.StateSpace:
     return control.ss(sys.A, sys.B[:, [j]], sys.C[[i], :], sys.D[[i]][:, [j]], sys.dt)
 
 
-def _diag(sys: control.StateSpace | None, n: int, skip: int | None = None) -> control.StateSpace:
-    """Block-diagonal ``n`` copies of a SISO system (a zero gain at index ``skip``)."""
-    blocks = [control.ss([], [], [], [[0.0]], sys.dt if sys is not None else 0)
-              if (k == skip or sys is None) else sys for k in range(n)]
-    return control.append(*blocks) if n > 1 else blocks[0]
+def _diag(sys: control.StateSpace, n: int) -> control.StateSpace:
+    """Block-diagonal ``n`` copies of a SISO system."""
+    return control.append(*([sys] * n)) if n > 1 else sys
+
+
+def _selection(rows: list[int], n: int) -> np.ndarray:
+    S = np.zeros((len(rows), n))
+    S[np.arange(len(rows)), rows] = 1.0
+    return S
+
+
+__all__ += ["error_feedback"]  # re-exported: the analysis and the tests build it from here
+
+
+def interconnect(G: control.StateSpace, K: control.StateSpace, cv_rows: list[int],
+                 open_input: int | None = None) -> control.StateSpace:
+    """Close ``u = K [r; y]``, ``y = G u``: from ``r`` to ``y_cv`` (``cv_rows`` of y).
+
+    With ``open_input = j`` the loop is broken at MV ``j``: the plant's input ``j`` is an extra
+    input ``v`` and the controller's output ``j`` an extra output ``w``; then ``-w/v`` is the
+    loop transfer function at that MV with every other loop closed. Exact algebra on the
+    matrices (the D terms included), as python-control's ``interconnect`` would do by names.
+    """
+    Ap, Bp, Cp, Dp = (np.asarray(M, dtype=float) for M in (G.A, G.B, G.C, G.D))
+    Ak, Bk, Ck, Dk = (np.asarray(M, dtype=float) for M in (K.A, K.B, K.C, K.D))
+    ncv, ny, m = len(cv_rows), Cp.shape[0], Bp.shape[1]
+    Bkr, Bky, Dkr, Dky = Bk[:, :ncv], Bk[:, ncv:], Dk[:, :ncv], Dk[:, ncv:]
+    npl, nk = Ap.shape[0], Ak.shape[0]
+    sigma = np.eye(m)
+    ej = np.zeros((m, 1 if open_input is not None else 0))
+    if open_input is not None:
+        sigma[open_input, open_input] = 0.0
+        ej[open_input, 0] = 1.0
+    # up = sigma uk + ej v;  uk = Ck xk + Dkr r + Dky (Cp xp + Dp up)
+    E = np.linalg.inv(np.eye(m) - Dky @ Dp @ sigma)
+    Cu = E @ np.hstack([Dky @ Cp, Ck])             # uk = Cu x + Dur r + Duv v, x = [xp; xk]
+    Dur, Duv = E @ Dkr, E @ Dky @ Dp @ ej
+    Cup, Durp, Duvp = sigma @ Cu, sigma @ Dur, sigma @ Duv + ej   # the plant's input up
+    Cy = np.hstack([Cp, np.zeros((ny, nk))]) + Dp @ Cup
+    Dyr, Dyv = Dp @ Durp, Dp @ Duvp
+    A = np.zeros((npl + nk, npl + nk))
+    A[:npl] = np.hstack([Ap, np.zeros((npl, nk))]) + Bp @ Cup
+    A[npl:] = np.hstack([np.zeros((nk, npl)), Ak]) + Bky @ Cy
+    B = np.vstack([np.hstack([Bp @ Durp, Bp @ Duvp]),
+                   np.hstack([Bkr + Bky @ Dyr, Bky @ Dyv])])
+    S = _selection(cv_rows, ny)
+    C = S @ Cy
+    D = np.hstack([S @ Dyr, S @ Dyv])
+    if open_input is not None:
+        C = np.vstack([C, Cu[[open_input]]])
+        D = np.vstack([D, np.hstack([Dur[[open_input]], Duv[[open_input]]])])
+    return control.ss(A, B, C, D, G.dt)
 
 
 def pade_ss(theta: float, order: int = PADE_ORDER) -> control.StateSpace:
@@ -113,36 +166,42 @@ class LoopSystem:
     closed
         True in Auto (closed loop from set point to PV).
     display
-        Index of the loop shown (its MV/PV pair); poles are those of all loops.
+        Index of the CV shown; ``mv`` the index of the MV it is paired with (for the plant's
+        element and the loop transfer function). Poles are those of all loops.
     dt
         0 for continuous time, else the controller's sample time.
     theta
         Plant dead time in seconds; ``delay_steps`` is it in samples in discrete time.
     G
-        Continuous plant from the loops' MVs to their PVs, without dead time.
+        Continuous plant from the controller's MVs to every output, without dead time.
+    cv_rows
+        Rows of ``G`` that are the CVs.
     model
-        Rational analysed system (all loops): the plant, or the closed loop r -> y.
+        Rational analysed system (all loops): the plant from the MVs to the CVs, or the closed
+        loop r -> y_cv.
     H
-        SISO rational element shown (``model`` from display MV / set point to display PV).
+        SISO rational element shown (``model`` from the display MV / set point to its CV).
     loop
         Rational loop transfer function of the displayed loop (Auto), or None.
-    controller
-        Per-loop controller transfer function (None when the controller has none).
+    K
+        The controller ``[r; y] -> u`` (`vcl.Controller.linear_model`), or None.
     """
 
     closed: bool
     display: int
+    mv: int
     dt: float
     theta: float
     delay_steps: int
     pade_order: int | None
     G: control.StateSpace
+    cv_rows: list[int]
     model: control.StateSpace
     H: control.StateSpace
     loop: control.StateSpace | None
-    controller: control.TransferFunction | None
+    K: control.StateSpace | None
     notes: list[str] = field(default_factory=list)
-    #: Largest ``|C(jw)| |G_ik(jw)|`` seen by `frequency`: the size the loop transfer function
+    #: Largest ``|(K_y G)_ik(jw)|`` seen by `frequency`: the size the loop transfer function
     #: would have without cancellations (to tell a loop gain from round-off).
     loop_scale: float | None = None
 
@@ -154,9 +213,14 @@ class LoopSystem:
     def n(self) -> int:
         return self.G.ninputs
 
+    @property
+    def cv_row(self) -> int:
+        """The plant output that is the displayed CV."""
+        return self.cv_rows[self.display]
+
     # ---------------------------------------------------------------- frequency responses
     def _plant_jw(self, omega: np.ndarray) -> np.ndarray:
-        """Plant frequency response with the exact delay, shape (n_omega, n, n)."""
+        """Plant frequency response with the exact delay, shape (n_omega, ny, nu)."""
         if self.discrete:
             g = self._Gd(omega)
         else:
@@ -171,25 +235,28 @@ class LoopSystem:
     def frequency(self, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """Exact ``H(jw)`` of the displayed element and the loop ``L(jw)`` (None in Manual)."""
         Gjw = self._plant_jw(omega)
-        j = self.display
-        if not self.closed or self.controller is None:
-            return Gjw[:, j, j], None
+        j, c = self.mv, self.cv_row
+        if not self.closed or self.K is None:
+            return Gjw[:, c, j], None
         var = np.exp(1j * omega * self.dt) if self.discrete else 1j * omega
-        c = np.asarray(self.controller(var, squeeze=False)).reshape(-1)
-        n = self.n
-        eye = np.eye(n)[None]
-        L = Gjw * c[:, None, None]  # G diag(C): every column scaled by the same C
-        self.loop_scale = float(np.max(np.abs(L))) if L.size else 0.0
-        T = np.linalg.solve(eye + L, L)
-        k_oth = np.tile(c[:, None], (1, n))
-        k_oth[:, j] = 0.0
-        Geff = np.linalg.solve(eye + Gjw * k_oth[:, None, :], Gjw)
-        return T[:, j, j], Geff[:, j, j] * c
+        Kjw = np.moveaxis(np.asarray(self.K(var, squeeze=False)), -1, 0)
+        ncv = len(self.cv_rows)
+        Kr, Ky = Kjw[:, :, :ncv], Kjw[:, :, ncv:]
+        M = Ky @ Gjw  # u -> u around the loop (positive feedback convention)
+        self.loop_scale = float(np.max(np.abs(M))) if M.size else 0.0
+        eye = np.eye(self.n)[None]
+        U = np.linalg.solve(eye - M, Kr)  # r -> u
+        T = (Gjw @ U)[:, c, self.display]
+        o = [k for k in range(self.n) if k != j]
+        Mjj = M[:, j, j]
+        if o:
+            Mjo, Moj, Moo = M[:, [j]][:, :, o], M[:, o][:, :, [j]], M[:, o][:, :, o]
+            Mjj = Mjj + (Mjo @ np.linalg.solve(np.eye(len(o))[None] - Moo, Moj))[:, 0, 0]
+        return T, -Mjj
 
     # ---------------------------------------------------------------- step response
     def step(self, t_end: float, points: int = 600) -> tuple[np.ndarray, np.ndarray]:
         """Unit-step response of the displayed element (exact dead time) on ``[0, t_end]``."""
-        j = self.display
         if self.discrete:
             k = max(2, min(int(np.ceil(t_end / self.dt)), 4000))
             T = np.arange(k + 1) * self.dt
@@ -198,7 +265,8 @@ class LoopSystem:
             return _refined_step(self.H, t_end, points)
         if not self.closed:
             # Open loop: the delay-free response shifted by theta is exact.
-            T, y = _refined_step(element(self.G, j, j), t_end - self.theta, points)
+            T, y = _refined_step(element(self.G, self.cv_row, self.mv), t_end - self.theta,
+                                 points)
             return np.concatenate([[0.0], T + self.theta]), np.concatenate([[0.0], y])
         return self._closed_step_with_delay(t_end)
 
@@ -217,10 +285,10 @@ class LoopSystem:
                               f"dead time (θ = {self.theta:g} s is under 1/"
                               f"{MAX_DELAY_SAMPLES // n_delay} of the {t_end:.3g} s horizon)")
             return T, y
-        K = _diag(control.ss(self.controller), self.n)
         steps = int(np.ceil(t_end / ts))
-        y = _delay_loop_step(K, self.G, n_delay, ts, steps, self.display)
-        coarse = _delay_loop_step(K, self.G, n_delay // 2, 2 * ts, steps // 2, self.display)
+        y = _delay_loop_step(self.K, self.G, n_delay, ts, steps, self.display, self.cv_rows)
+        coarse = _delay_loop_step(self.K, self.G, n_delay // 2, 2 * ts, steps // 2,
+                                  self.display, self.cv_rows)
         scale = max(float(np.max(np.abs(y))), 1e-300)
         change = float(np.max(np.abs(y[: 2 * coarse.size: 2] - coarse))) / scale
         self.notes.append(
@@ -234,17 +302,19 @@ class LoopSystem:
         return T[::stride], y[::stride]
 
 
-def _delay_loop_matrices(K: control.StateSpace, G: control.StateSpace) -> tuple[np.ndarray, ...]:
-    """The loop u = K (r - y), y = G w, w(t) = u(t - theta) as z' = A z + Bw w + Br r,
+def _delay_loop_matrices(K: control.StateSpace, G: control.StateSpace, ncv: int
+                         ) -> tuple[np.ndarray, ...]:
+    """The loop u = K [r; y], y = G w, w(t) = u(t - theta) as z' = A z + Bw w + Br r,
     u = Cu z + Dur r + Duw w, y = Cy z + Dy w, with z = (controller states, plant states)."""
     Ak, Bk, Ck, Dk = (np.asarray(M, dtype=float) for M in (K.A, K.B, K.C, K.D))
     Ap, Bp, Cp, Dp = (np.asarray(M, dtype=float) for M in (G.A, G.B, G.C, G.D))
-    nk, npl, m = Ak.shape[0], Ap.shape[0], Bp.shape[1]
-    A = np.block([[Ak, -Bk @ Cp], [np.zeros((npl, nk)), Ap]])
-    Bw = np.vstack([-Bk @ Dp, Bp])
-    Br = np.vstack([Bk, np.zeros((npl, m))])
+    Bkr, Bky, Dkr, Dky = Bk[:, :ncv], Bk[:, ncv:], Dk[:, :ncv], Dk[:, ncv:]
+    nk, npl = Ak.shape[0], Ap.shape[0]
+    A = np.block([[Ak, Bky @ Cp], [np.zeros((npl, nk)), Ap]])
+    Bw = np.vstack([Bky @ Dp, Bp])
+    Br = np.vstack([Bkr, np.zeros((npl, ncv))])
     Cy = np.hstack([np.zeros((Cp.shape[0], nk)), Cp])
-    return A, Bw, Br, np.hstack([Ck, -Dk @ Cp]), Dk, -Dk @ Dp, Cy, Dp
+    return A, Bw, Br, np.hstack([Ck, Dky @ Cp]), Dkr, Dky @ Dp, Cy, Dp
 
 
 def exact_delay_poles(ls: LoopSystem, guesses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -258,8 +328,7 @@ def exact_delay_poles(ls: LoopSystem, guesses: np.ndarray) -> tuple[np.ndarray, 
     not already found. The slow, dominant poles converge; the fast ones that only model the
     delay's phase stay as they were. Returns the poles and a mask of those that are exact.
     """
-    K = _diag(control.ss(ls.controller), ls.n)
-    A, Bw, _, Cu, _, Duw, _, _ = _delay_loop_matrices(K, ls.G)
+    A, Bw, _, Cu, _, Duw, _, _ = _delay_loop_matrices(ls.K, ls.G, len(ls.cv_rows))
     n, m = A.shape[0], Bw.shape[1]
     eye_n, eye_m = np.eye(n), np.eye(m)
     out = np.array(guesses, dtype=complex)
@@ -297,9 +366,10 @@ def exact_delay_poles(ls: LoopSystem, guesses: np.ndarray) -> tuple[np.ndarray, 
 
 
 def _delay_loop_step(K: control.StateSpace, G: control.StateSpace, n_delay: int, h: float,
-                     steps: int, display: int) -> np.ndarray:
-    """Step of the set point ``display`` of the loop u = K (r - y), y = G u(t - theta), with
-    theta = ``n_delay`` h, sampled at k h, k = 0..``steps``, from rest.
+                     steps: int, display: int, cv_rows: list[int]) -> np.ndarray:
+    """Step of the set point ``display`` of the loop u = K [r; y], y = G u(t - theta), with
+    theta = ``n_delay`` h, sampled at k h, k = 0..``steps``, from rest; the response of the
+    CV ``display`` (plant output ``cv_rows[display]``).
 
     The state z = (controller, plant) obeys z' = A z + Bw w + Br r with w(t) = u(t - theta).
     Over each sample w is taken linear between its values at the ends (a first-order hold on
@@ -308,7 +378,7 @@ def _delay_loop_step(K: control.StateSpace, G: control.StateSpace, n_delay: int,
     exponential of the augmented system. The only approximation is that interpolation: error
     O(h²), and none at all where u is linear in t.
     """
-    A, Bw, Br, Cu, Dur, Duw, Cy_all, Dp = _delay_loop_matrices(K, G)
+    A, Bw, Br, Cu, Dur, Duw, Cy_all, Dp = _delay_loop_matrices(K, G, len(cv_rows))
     n, m = A.shape[0], Bw.shape[1]
     # exp(h [[A, B, 0], [0, 0, I/h], [0, 0, 0]]) = [[Phi, G0, G1], ...]: z(h) = Phi z(0)
     # + G0 v(0) + G1 (v(h) - v(0)) for a linear input v, here v = (w, r).
@@ -319,10 +389,10 @@ def _delay_loop_step(K: control.StateSpace, G: control.StateSpace, n_delay: int,
     E = scipy.linalg.expm(M)
     Phi, G0, G1 = E[:n, :n], E[:n, n:n + q], E[:n, n + q:]
     Gw0, Gw1, Gr0 = G0[:, :m] - G1[:, :m], G1[:, :m], G0[:, m:]  # r = e_display from t = 0+
-    r = np.zeros(m)
+    r = np.zeros(len(cv_rows))
     r[display] = 1.0
     drive = Gr0 @ r  # r is constant over every sample from t = 0 on
-    Cy, Dy = Cy_all[display], Dp[display]
+    Cy, Dy = Cy_all[cv_rows[display]], Dp[cv_rows[display]]
     z = np.zeros(n)
     # u at each sample, from the right and from the left (they differ where u jumps).
     u_right = np.zeros((steps + 1, m))
@@ -375,10 +445,12 @@ def _refined_step(sys: control.StateSpace, t_end: float, points: int,
 
 def build_loop(
     G: control.StateSpace,
-    controller: control.TransferFunction | None,
+    K: control.StateSpace | None,
     *,
     closed: bool,
     display: int,
+    mv: int,
+    cv_rows: list[int],
     theta: float,
     dt: float,
 ) -> LoopSystem:
@@ -387,13 +459,16 @@ def build_loop(
     Parameters
     ----------
     G
-        Continuous plant from the loops' MVs to their PVs (square), without dead time.
-    controller
-        Per-loop controller; continuous, or discrete with sample time ``dt``.
+        Continuous plant from the controller's MVs to every output, without dead time.
+    K
+        The controller ``[r (CVs); y (all outputs)]`` -> MVs; continuous, or discrete with
+        sample time ``dt``; None when it has no linear model.
     closed
         Analyse the closed loop (Auto) rather than the plant (Manual).
-    display
-        Index of the loop whose pair is shown.
+    display, mv
+        Index of the CV whose response is shown, and of the MV it is paired with.
+    cv_rows
+        Rows of ``G`` that are the CVs.
     theta
         Dead time of the plant, seconds.
     dt
@@ -415,8 +490,8 @@ def build_loop(
             if delay_steps:
                 zN = control.ss(control.tf([1.0], [1.0] + [0.0] * delay_steps, dt))
                 Grat = control.series(_diag(zN, n), Grat)
-        if controller is not None and controller.dt == 0:
-            controller = control.c2d(controller, dt, "tustin")
+        if K is not None and K.dt == 0:
+            K = control.c2d(K, dt, "tustin")
     else:
         Grat = G
         if theta > 0:
@@ -429,17 +504,15 @@ def build_loop(
                          f"{PADE_ORDER}, and the closed-loop poles are refined from it to exact "
                          f"roots where Newton's method converges (the others are marked)")
     loop = None
-    if closed and controller is not None:
-        Kss = control.ss(controller)
-        K = _diag(Kss, n)
-        model = control.feedback(control.series(K, Grat), np.eye(n))
-        if n == 1:
-            loop = control.series(Kss, Grat)
-        else:
-            Geff = control.feedback(Grat, _diag(Kss, n, skip=display))
-            loop = control.series(Kss, element(Geff, display, display))
+    if closed and K is not None:
+        model = interconnect(Grat, K, cv_rows)
+        broken = interconnect(Grat, K, cv_rows, open_input=mv)
+        ncv = len(cv_rows)
+        loop = -control.ss(broken.A, broken.B[:, [ncv]], broken.C[[ncv]],
+                           broken.D[[ncv]][:, [ncv]], broken.dt)
+        H = element(model, display, display)
     else:
-        model = Grat
-    H = element(model, display, display)
-    return LoopSystem(closed and controller is not None, display, dt, theta, delay_steps,
-                      pade_order, G, model, H, loop, controller, notes)
+        model = control.ss(Grat.A, Grat.B, Grat.C[cv_rows], Grat.D[cv_rows], Grat.dt)
+        H = element(model, display, mv)
+    return LoopSystem(closed and K is not None, display, mv, dt, theta, delay_steps,
+                      pade_order, G, list(cv_rows), model, H, loop, K, notes)
