@@ -35,6 +35,25 @@ export class SimulationTab {
     for (const id of ["gen-kind", ...GEN_FIELDS.map((f) => `gen-${f}`)]) {
       $(id).addEventListener("change", () => this.sendSignal());
     }
+    // The chart's readout, cursor, y limits and image downloads.
+    const chart = app.chart;
+    chart.readout = $("chart-readout");
+    chart.onPick = (t) => {
+      $("chart-cursor").value = fmt(t, 6);
+      this.editCursor();
+    };
+    chart.onDraw = () => this.showYLimits();
+    $("chart-cursor").addEventListener("change", () => this.editCursor());
+    $("chart-png").addEventListener("click", () => this.downloadChart("png"));
+    $("chart-svg").addEventListener("click", () => this.downloadChart("svg"));
+    for (const box of $("y-limits").querySelectorAll("input")) {
+      box.addEventListener("change", () => this.editLimits(box.dataset.pane));
+    }
+    $("y-auto").addEventListener("click", () => {
+      for (const box of $("y-limits").querySelectorAll("input")) box.value = "";
+      for (const pane of ["pv", "e", "mv", "other"]) this.editLimits(pane);
+    });
+
     $("gen-start-now").addEventListener("click", () => {
       // A signal is a function of absolute time: Start = now begins the shape at this instant.
       $("gen-start").value = String(Number(this.t.toFixed(3)));
@@ -95,6 +114,61 @@ export class SimulationTab {
     this.showRange(a.value, b.value, follow);
   }
 
+  // ---------------------------------------------------------------- y axes, cursor, images
+  /** Read a pane's typed y limits (empty: automatic); refuse and say why, or apply. */
+  editLimits(pane) {
+    const boxes = [$(`y-${pane}-min`), $(`y-${pane}-max`)];
+    const [lo, hi] = boxes.map((b) => (b.value.trim() === "" && !b.validity.badInput ? null : Number(b.value)));
+    let problem = null;
+    if (boxes.some((b) => b.validity.badInput) || [lo, hi].some((v) => v !== null && !Number.isFinite(v))) {
+      problem = "not a finite number (leave it empty for automatic)";
+    } else if (lo !== null && hi !== null && !(hi > lo)) problem = "y max must be greater than y min";
+    $(`y-${pane}-error`).textContent = problem ?? "";
+    for (const b of boxes) {
+      if (problem) b.setAttribute("aria-invalid", "true");
+      else b.removeAttribute("aria-invalid");
+    }
+    if (problem) return;
+    this.app.chart.setLimits(pane, lo, hi);
+  }
+
+  /** Show the rows of the panes on the chart; the automatic range as each box's placeholder. */
+  showYLimits() {
+    const chart = this.app.chart;
+    for (const row of $("y-limits").querySelectorAll(".y-pane")) {
+      const pane = row.dataset.pane;
+      row.hidden = !chart.used?.includes(pane);
+      const auto = chart.auto[pane];
+      if (!auto) continue;
+      $(`y-${pane}-min`).placeholder = `auto ${fmt(auto[0])}`;
+      $(`y-${pane}-max`).placeholder = `auto ${fmt(auto[1])}`;
+    }
+  }
+
+  editCursor() {
+    const box = $("chart-cursor");
+    const text = box.value.trim();
+    if (text === "" && !box.validity.badInput) {
+      box.removeAttribute("aria-invalid");
+      this.app.status.clear("cursor");
+      this.app.chart.setCursor(null);
+      return;
+    }
+    const v = Number(text);
+    if (!Number.isFinite(v) || v < 0 || box.validity.badInput) {
+      box.setAttribute("aria-invalid", "true");
+      this.app.status.error("Cursor t: a time in seconds, at least 0 (empty: no cursor)", "cursor");
+      return;
+    }
+    box.removeAttribute("aria-invalid");
+    this.app.status.clear("cursor");
+    this.app.chart.setCursor(v);
+  }
+
+  downloadChart(format) {
+    if (!this.app.chart.download(format)) this.app.status.error("The chart is not drawn yet: nothing to download");
+  }
+
   markRange(bad) {
     for (const id of ["t-min", "t-max"]) {
       if (bad) $(id).setAttribute("aria-invalid", "true");
@@ -106,7 +180,7 @@ export class SimulationTab {
   showRange(min, max, follow) {
     const chart = this.app.chart;
     const slider = $("lookback");
-    chart.setRange({ min, max, follow });
+    chart.setRange({ min, max, follow }, this.state?.record_dt);
     if (follow) {
       this.lookingBack = false;
       slider.value = slider.max;
@@ -187,6 +261,17 @@ export class SimulationTab {
     this.state = state;
     const plant = byName(catalog.plants)[state.plant];
     if (!plant) return;
+    if (this.plantName !== state.plant) {
+      // A new plant: the window shows one of its responses (its declared time scale).
+      this.plantName = state.plant;
+      const width = plant.time_scale > 0 ? plant.time_scale : this.range.max - this.range.min;
+      $("t-min").value = "0";
+      $("t-max").value = fmt(width, 6);
+      $("follow").checked = true;
+      this.range = { min: 0, max: width };
+      this.markRange(false);
+      this.showRange(0, width, true);
+    }
     const vars = variables(plant);
     const auto = state.mode === "auto";
     const opts = [];

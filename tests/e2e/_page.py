@@ -31,3 +31,38 @@ def wait_until(pred: Callable[[], Any], timeout: float = 10.0, what: str = "cond
             return v
         time.sleep(0.05)
     raise AssertionError(f"{what} never held")
+
+
+def state(page, expr: str) -> Any:
+    """A field of the session state the page holds, e.g. ``state(page, "mode")``."""
+    return page.evaluate(f"() => window.VCL.app.state.{expr}")
+
+
+def chart_traces(page) -> list[dict[str, Any]]:
+    """The live chart's traces as drawn: name, y-axis, and the x and y arrays handed to plotly."""
+    return page.evaluate(
+        "() => (document.getElementById('chart').data || []).map(t =>"
+        " ({name: t.name, yaxis: t.yaxis, x: Array.from(t.x), y: Array.from(t.y)}))"
+    )
+
+
+def chart_axis(page, axis: str) -> dict[str, Any]:
+    """An axis of the live chart as plotly laid it out: range and pixel length."""
+    return page.evaluate(
+        "(a) => { const ax = document.getElementById('chart')._fullLayout[a];"
+        " return ax ? {range: ax.range.slice(), length: ax._length} : null; }",
+        axis,
+    )
+
+
+def run_for(page, seconds: float, speed: str | None = None) -> float:
+    """Run until the simulated time has advanced by ``seconds``; return the time reached."""
+    if speed is not None:
+        page.get_by_role("combobox", name="Speed", exact=True).select_option(speed)
+    t0 = page.evaluate("() => window.VCL.app.animation.values.t ?? 0")
+    if button(page, "Run").count():
+        button(page, "Run").click()
+    page.wait_for_function(
+        "(t) => (window.VCL.app.animation.values.t ?? 0) >= t", arg=t0 + seconds, timeout=60000
+    )
+    return page.evaluate("() => window.VCL.app.animation.values.t")
