@@ -82,11 +82,13 @@ class BenchConfig:
     delay_trials: int = 15
     analyse_trials: int = 5
     stall_clients: int = 100
+    compile_clients: int = 50
 
     @classmethod
     def quick(cls) -> BenchConfig:
         return cls(repeats=3, periods=60, ladder=(10, 50), warmup=0.8, window=1.5,
-                   delay_trials=5, analyse_trials=2, stall_clients=20)
+                   delay_trials=5, analyse_trials=2, stall_clients=20,
+                   compile_clients=20)
 
 
 def bench_simulation(reg: Registry | None = None) -> Simulation:
@@ -220,6 +222,7 @@ class _Client:
         self.frames: list[tuple[float, float]] = []  # (wall clock, simulated t)
         self.errors: list[str] = []
         self.analyses = 0  # "analysis" messages received
+        self.states = 0  # "state" messages received, but those saying it is still preparing
         self._reader: asyncio.Task | None = None
         self.on_frame: Callable[[float, dict], None] | None = None
 
@@ -254,6 +257,8 @@ class _Client:
                     self.errors.append(f"{msg.get('field')}: {msg.get('message')}")
                 elif kind == "analysis":
                     self.analyses += 1
+                elif kind == "state" and not msg.get("preparing"):
+                    self.states += 1
 
     def gaps(self, t0: float, t1: float) -> np.ndarray:
         """Wall-clock intervals in seconds between the frames received in [t0, t1]."""
@@ -341,20 +346,48 @@ def server_capacity(server: Server, cfg: BenchConfig,
 
 @dataclass(frozen=True)
 class StallPoint:
-    """What one user's analyses cost the others: ``clients`` sessions at real time, measured
-    quiet and then while one more user changes Kc ten times a second (each change recomputes
-    the analysis in a worker thread)."""
+    """What one user's heavy work costs the others: ``clients`` sessions at real time,
+    measured quiet and then while one more user does ``load`` ("analyses": changes Kc ten
+    times a second, each change recomputing the analysis in a worker thread; "compiles":
+    switches a tank cascade between sizes of 300 to 500 tanks, each a new structure that
+    compiles for a second or more in the compile worker)."""
 
     clients: int
     p10_quiet: float
     p10_busy: float
     gap_p99_quiet_ms: float
     gap_p99_busy_ms: float
-    analyses: int  # analyses the busy user received during the window
+    answers: int  # analyses or rebuilt states the busy user received during the window
     window: float
+    load: str = "analyses"
 
 
-async def _stall(server: Server, n: int, cfg: BenchConfig) -> StallPoint:
+async def _analyses(busy: _Client, window: float) -> None:
+    for i in range(int(window * 10)):
+        await busy.ws.send(json.dumps({"type": "set_params", "target": "controller",
+                                       "values": {"Kc": 2.0 + 0.5 * (i % 2)}}))
+        await asyncio.sleep(0.1)
+
+
+async def _compiles(busy: _Client, window: float) -> None:
+    await busy.ws.send(json.dumps({"type": "set_plant", "name": "tank_cascade"}))
+    end = time.perf_counter() + window
+    k = 0
+    while time.perf_counter() < end:
+        # A new size each time (never a cached program): 300 to 500 tanks.
+        n = 300 + (7 * k) % 201
+        before = busy.states
+        await busy.ws.send(json.dumps({"type": "set_params", "target": "plant",
+                                       "values": {"n": n}}))
+        while busy.states == before and time.perf_counter() < end:
+            await asyncio.sleep(0.01)
+        k += 1
+
+
+_LOADS = {"analyses": _analyses, "compiles": _compiles}
+
+
+async def _stall(server: Server, n: int, cfg: BenchConfig, load: str) -> StallPoint:
     clients = [_Client(server.url) for _ in range(n)]
     busy = _Client(server.url)
     try:
@@ -371,24 +404,22 @@ async def _stall(server: Server, n: int, cfg: BenchConfig) -> StallPoint:
         t0 = time.perf_counter()
         await asyncio.sleep(cfg.window)
         t1 = time.perf_counter()
-        before = busy.analyses
-        for i in range(int(cfg.window * 10)):
-            await busy.ws.send(json.dumps({"type": "set_params", "target": "controller",
-                                           "values": {"Kc": 2.0 + 0.5 * (i % 2)}}))
-            await asyncio.sleep(0.1)
+        before = busy.analyses + busy.states
+        await _LOADS[load](busy, cfg.window)
         t2 = time.perf_counter()
-        await asyncio.sleep(0.3)  # the last analysis arrives
+        await asyncio.sleep(0.3)  # the last answer arrives
         quiet, loaded = measure(t0, t1), measure(t1, t2)
-        return StallPoint(n, quiet[0], loaded[0], quiet[1], loaded[1], busy.analyses - before,
-                          t2 - t1)
+        return StallPoint(n, quiet[0], loaded[0], quiet[1], loaded[1],
+                          busy.analyses + busy.states - before, t2 - t1, load)
     finally:
         await asyncio.gather(*(c.close() for c in [*clients, busy]))
         await asyncio.sleep(0.5)
 
 
-def analysis_stall(server: Server, n: int, cfg: BenchConfig) -> StallPoint:
-    """Run `_stall` with ``n`` other users."""
-    return asyncio.run(_stall(server, n, cfg))
+def analysis_stall(server: Server, n: int, cfg: BenchConfig, load: str = "analyses"
+                   ) -> StallPoint:
+    """Run `_stall` with ``n`` other users and one doing ``load``."""
+    return asyncio.run(_stall(server, n, cfg, load))
 
 
 def cpu_per_session(ladder: Sequence[LadderPoint]) -> float | None:
@@ -495,6 +526,7 @@ class Report:
     delay_ms: list[float] = field(default_factory=list)
     analyse_ms: list[float] | None = None
     stall: StallPoint | None = None
+    compile_stall: StallPoint | None = None
     server_error: str | None = None
 
     @property
@@ -517,6 +549,7 @@ class Report:
             "analyse_ms": None if self.analyse_ms is None else
             {"median": _median(self.analyse_ms), "trials": self.analyse_ms},
             "analysis_stall": None if self.stall is None else asdict(self.stall),
+            "compile_stall": None if self.compile_stall is None else asdict(self.compile_stall),
             "server_error": self.server_error,
             "machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0]},
         }
@@ -546,6 +579,9 @@ def run_all(cfg: BenchConfig, server: bool = True,
                 rep.delay_ms = param_delay(server.url, cfg.delay_trials)
                 progress("analyses of one user against the others' real time ...")
                 rep.stall = analysis_stall(server, cfg.stall_clients, cfg)
+                progress("compiles of one user against the others' real time ...")
+                rep.compile_stall = analysis_stall(server, cfg.compile_clients, cfg,
+                                                   "compiles")
         except Exception as exc:  # report what was measured; say why the rest is missing
             rep.server_error = f"{type(exc).__name__}: {exc}"
     progress("analysis ...")
@@ -576,12 +612,15 @@ def format_report(rep: Report, cfg: BenchConfig) -> str:
         rows.append(("set_params -> first frame reflecting it",
                      f"{d['delay_ms']['median']:.1f} ms median, {d['delay_ms']['max']:.1f} ms max "
                      f"({len(rep.delay_ms)} trials)"))
-    if rep.stall is not None:
-        st = rep.stall
-        rows.append((f"{st.clients} users while one changes Kc 10x/s",
+    for st, what, unit in ((rep.stall, "changes Kc 10x/s", "analyses"),
+                           (rep.compile_stall, "rebuilds a 300-500 tank cascade",
+                            "structures compiled")):
+        if st is None:
+            continue
+        rows.append((f"{st.clients} users while one {what}",
                      f"p10 real time {st.p10_quiet:.3f} -> {st.p10_busy:.3f}; frame interval "
                      f"p99 {st.gap_p99_quiet_ms:.0f} -> {st.gap_p99_busy_ms:.0f} ms "
-                     f"({st.analyses} analyses in {st.window:.1f} s)"))
+                     f"({st.answers} {unit} in {st.window:.1f} s)"))
     if rep.server_error:
         rows.append(("server benchmarks", f"not measured: {rep.server_error}"))
     rows.append(("analyse(sim), DC motor + PID in Auto",

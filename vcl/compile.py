@@ -34,6 +34,7 @@ import numpy as np
 from .controller import Controller, Signals
 from .plant import Plant
 from .solvers import ButcherTable, explicit_rk_step
+from .workers import lower_priority
 
 __all__ = ["Layout", "StepProgram", "compile_program", "chunk_shapes", "BLOW_UP", "PACKED_MAX"]
 
@@ -252,7 +253,8 @@ class StepProgram:
 
 
 #: Packs the variants `StepProgram._call` found missing, one at a time, off the event loop.
-_BACKGROUND = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vcl-pack")
+_BACKGROUND = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vcl-pack",
+                                 initializer=lower_priority)
 
 _CACHE: OrderedDict[tuple, StepProgram] = OrderedDict()
 _CACHE_SIZE = 64

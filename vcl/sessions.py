@@ -14,12 +14,10 @@ See docs/protocol.md for every message.
 from __future__ import annotations
 
 import asyncio
-import importlib
 import logging
 import secrets
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
@@ -35,6 +33,7 @@ from .protocol import dumps
 from .registry import Registry, UnknownModule
 from .settings import Settings
 from .signals import Signal
+from .workers import Workers
 
 __all__ = [
     "Session",
@@ -449,7 +448,8 @@ class Session:
             change(snap)
             snap.prepare()
 
-        fut = asyncio.get_running_loop().run_in_executor(self.manager.compiler, rehearse)
+        fut = asyncio.get_running_loop().run_in_executor(self.manager.workers.compiler,
+                                                         rehearse)
         # Only a change that takes a while is announced: the usual one (a program already
         # compiled) answers with one state message, as any other change does.
         done, _ = await asyncio.wait({fut}, timeout=PREPARING_NOTICE)
@@ -576,16 +576,12 @@ class Session:
         # In a worker: a window costs what it returns, but 4,000 rows of a wide record still
         # take milliseconds to gather and encode, which no other session should wait for.
         text = await asyncio.get_running_loop().run_in_executor(
-            self.manager.executor,
+            self.manager.workers.threads,
             lambda: dumps(self.history_message("request", msg.t0, msg.t1, msg.max_points)))
         if self._send is not None:
             self._send(text, False)
 
     def _on_analyse(self, msg: Any) -> None:
-        if self.manager.analyse is None:
-            self.send({"type": "notice", "message": "the analysis is not installed on this "
-                       "server", "request": "analyse"})
-            return
         if msg.pv is not None:
             pvs = [pv for _, pv in self.sim.loops]
             if msg.pv not in pvs:
@@ -623,7 +619,7 @@ class Session:
     # ------------------------------------------------------------------ analysis (worker thread)
     def request_analysis(self, delay: float = ANALYSIS_DEBOUNCE) -> None:
         """Recompute the analysis soon; changes within ``delay`` are folded into one run."""
-        if self.manager.analyse is None or self.closed:
+        if self.closed:
             return
         a = self._analysis
         if a.busy:
@@ -637,12 +633,10 @@ class Session:
     async def _analyse(self) -> None:
         a = self._analysis
         a.handle, a.busy, a.again = None, True, False
-        fn = self.manager.analyse
         try:
             snap = snapshot(self.sim)
-            loop = asyncio.get_running_loop()
-            pv = a.pv if a.pv in [y for _, y in snap.loops] else None
-            result = await loop.run_in_executor(self.manager.executor, fn, snap, pv)
+            pv = a.pv if a.pv in snap.structure.cvs else None
+            result = await self.manager.workers.analyse(snap, pv)
             if not self.closed:
                 self.send({**dict(result), "type": "analysis", "epoch": self.epoch})
         except Exception as exc:
@@ -670,7 +664,7 @@ class Session:
             loop.call_soon_threadsafe(self.send, msg)
 
         try:
-            result = await loop.run_in_executor(self.manager.executor, ctrl.run_action,
+            result = await loop.run_in_executor(self.manager.workers.threads, ctrl.run_action,
                                                 name, plant, progress)
         except Exception as exc:
             self.action = None
@@ -707,21 +701,6 @@ def _signal(values: dict[str, Any]) -> Signal:
         raise ConfigError(f"signal.{field}", message or str(exc)) from None
 
 
-def _find_analyse() -> Callable[[Simulation, str | None], dict[str, Any]] | None:
-    try:
-        mod = importlib.import_module("vcl.analysis")
-    except ModuleNotFoundError as exc:
-        if exc.name in ("vcl.analysis",):
-            return None
-        log.warning("vcl.analysis failed to import: %r", exc)
-        return None
-    except Exception as exc:
-        log.warning("vcl.analysis failed to import: %r", exc)
-        return None
-    fn = getattr(mod, "analyse", None)
-    return fn if callable(fn) else None
-
-
 class SessionManager:
     """All sessions of one server process.
 
@@ -737,11 +716,7 @@ class SessionManager:
         self.registry = registry
         self.settings = settings
         self.sessions: dict[str, Session] = {}
-        self.executor = ThreadPoolExecutor(max_workers=2, thread_name_prefix="vcl-worker")
-        # One compile at a time, apart from the analyses: a class switching plants queues its
-        # compiles here, and an analysis never waits behind a compile of seconds.
-        self.compiler = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vcl-compile")
-        self.analyse = _find_analyse()
+        self.workers = Workers(settings.analysis_processes)
         self._expiry: dict[str, asyncio.TimerHandle] = {}
 
     def _default(self, kind: str) -> Any:
@@ -847,8 +822,7 @@ class SessionManager:
         for session in list(self.sessions.values()):
             await session.close()
         self.sessions.clear()
-        self.executor.shutdown(wait=False, cancel_futures=True)
-        self.compiler.shutdown(wait=False, cancel_futures=True)
+        self.workers.shutdown()
 
 
 # Errors a message can cause; the connection turns them into an "error" reply.

@@ -70,9 +70,12 @@ class Settings(BaseSettings):
         possible"; bounds the CPU one user takes from the others.
     max_sessions
         Sessions (connected or in their grace period) one process accepts. With the engine's
-        history limit (`vcl.engine.EngineSettings.max_rows`, 2 hours at the default 100 samples
-        a second, about 50 MB for the DC motor) this bounds the server's memory: 300 sessions
-        that all record for two hours need about 15 GB.
+        history limit (`vcl.engine.EngineSettings.max_cells`: 7.2 million numbers, 58 MB, two
+        hours of the DC motor at 100 samples a second) this bounds the server's memory: 300
+        sessions that all record to their limit need about 17 GB.
+    analysis_processes
+        Processes that compute the Analysis tab (0: threads of the server process, where a
+        large plant's analysis would hold the interpreter lock for seconds).
     allowed_origins
         Origins besides the page's own (``https://lab.example.org``; ``*``: any) whose pages may
         open the websocket: needed behind a proxy that rewrites the Host header.
@@ -102,6 +105,7 @@ class Settings(BaseSettings):
     send_queue_bytes: int = Field(512 * 1024, ge=16 * 1024)
     tick_budget: float = Field(0.02, gt=0)
     max_sessions: int = Field(300, ge=1)
+    analysis_processes: int = Field(1, ge=0, le=64)
     evict_after: float = Field(5.0, ge=0)
     allowed_origins: list[str] = Field(default_factory=list)
     hello_timeout: float = Field(5.0, gt=0)

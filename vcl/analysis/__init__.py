@@ -16,12 +16,14 @@ import math
 import time
 import warnings
 from collections import OrderedDict
+from dataclasses import dataclass
 from typing import Any
 
 import control
 import numpy as np
 import scipy.signal
 
+from ..model import Variable
 from ..protocol import json_safe
 from .linearise import OperatingPoint, linearise
 from .loop import LoopSystem, build_loop, element, exact_delay_poles, visible_poles
@@ -42,7 +44,8 @@ from .summary import (
 # for a user and, printed by every analysis of every session, floods the server log.
 warnings.filterwarnings("ignore", category=scipy.signal.BadCoefficients)
 
-__all__ = ["analyse", "analyse_controller", "clear_cache", "BANNER_OPEN", "BANNER_CLOSED"]
+__all__ = ["analyse", "analyse_controller", "analyse_input", "analysis_input", "AnalysisInput",
+           "clear_cache", "BANNER_OPEN", "BANNER_CLOSED"]
 
 log = logging.getLogger("vcl.analysis")
 
@@ -156,6 +159,77 @@ def _display_index(sim: Any, pv: str | None) -> int:
     return pvs.index(pv)
 
 
+#: A state space as (A, B, C, D, dt): python-control's objects do not pickle.
+Matrices = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]
+
+
+def _matrices(sys: control.StateSpace | None) -> Matrices | None:
+    if sys is None:
+        return None
+    return (*(np.asarray(M, dtype=float) for M in (sys.A, sys.B, sys.C, sys.D)),
+            float(sys.dt or 0.0))
+
+
+def _system(m: Matrices | None) -> control.StateSpace | None:
+    return None if m is None else control.ss(*m)
+
+
+@dataclass(frozen=True)
+class AnalysisInput:
+    """Everything the analysis reads, as plain picklable data (`analysis_input`).
+
+    The analysis of a large plant takes seconds of Python-heavy work that would hold the
+    interpreter lock; as data it runs in another process (`vcl.sessions`), where it cannot
+    delay any session's frames, and the plugin classes need not be importable there.
+    """
+
+    key: tuple
+    full: Matrices  # the plant [u; d] -> y at the operating point
+    K: Matrices | None  # the controller [r (CVs); y] -> u, if linear
+    theta: float
+    dt: float  # the controller's sample time (0: continuous)
+    mode: str
+    mvs: tuple[str, ...]
+    cvs: tuple[str, ...]
+    inputs: tuple[Variable, ...]
+    outputs: tuple[Variable, ...]
+    display: int
+    point: str  # where the model holds, in words
+    controller_title: str
+    gain_name: str | None  # the gain the root locus varies (None: a factor on the law)
+    gain: float
+
+
+def _qualname(obj: Any) -> str:
+    cls = type(obj)
+    return f"{cls.__module__}.{cls.__qualname__}"
+
+
+def analysis_input(sim: Any, pv: str | None = None) -> AnalysisInput:
+    """What `analyse_input` needs from ``sim``: cheap (a linearisation at most)."""
+    display = _display_index(sim, pv)
+    plant, ctrl = sim.plant, sim.controller
+    model, point = _operating_point(sim)
+    # Classes by name: the key travels to another process, where plugins may not import.
+    key = (
+        _qualname(plant), tuple(sorted(plant.params.items())), plant.structure_key(),
+        _qualname(ctrl), tuple(sorted(ctrl.params.items())), ctrl.structure_key(), sim.mode,
+        sim.structure, display, sim.settings.dt,
+        None if point.exact else (point.x, point.u, point.d),
+    )
+    dt = float(ctrl.sample_time(ctrl.params)) if ctrl.sampled else 0.0
+    gain_name = ctrl.gain_parameter if ctrl.gain_parameter in ctrl.params else None
+    return AnalysisInput(
+        key=key, full=_matrices(model),
+        K=_matrices(ctrl.linear_model(ctrl.params, dt or sim.settings.dt)),
+        theta=float(plant.dead_time(plant.params)), dt=dt, mode=sim.mode,
+        mvs=sim.structure.mvs, cvs=sim.structure.cvs, inputs=tuple(plant.inputs),
+        outputs=tuple(plant.outputs), display=display, point=point.describe(plant),
+        controller_title=ctrl.title, gain_name=gain_name,
+        gain=float(ctrl.params[gain_name]) if gain_name else 1.0,
+    )
+
+
 def analyse(sim: Any, pv: str | None = None) -> dict[str, Any]:
     """JSON-ready analysis of the simulation's present configuration.
 
@@ -175,53 +249,47 @@ def analyse(sim: Any, pv: str | None = None) -> dict[str, Any]:
         ``elapsed_ms``; an ``error`` text instead of the figures when the analysis failed.
         Never contains NaN or Infinity.
     """
+    out = analyse_input(analysis_input(sim, pv))
+    out["controller"] = analyse_controller(sim.controller, sim.settings.dt)
+    return out
+
+
+def analyse_input(inp: AnalysisInput) -> dict[str, Any]:
+    """The analysis of ``inp`` (any process), without the Controller tab's part."""
     t0 = time.perf_counter()
-    display = _display_index(sim, pv)
-    plant, ctrl = sim.plant, sim.controller
-    model, point = _operating_point(sim)
-    key = (
-        type(plant), tuple(sorted(plant.params.items())), plant.structure_key(),
-        type(ctrl), tuple(sorted(ctrl.params.items())), sim.mode, sim.structure, display,
-        sim.settings.dt, None if point.exact else (point.x, point.u, point.d),
-    )
     try:
-        result = _cached(key, lambda: _analyse(sim, model, point, display))
+        result = _cached(inp.key, lambda: _analyse(inp))
     except Exception as exc:  # the session must go on; say what failed
         log.exception("analysis failed")
-        closed = sim.mode == "auto"
+        closed = inp.mode == "auto"
         result = {"banner": BANNER_CLOSED if closed else BANNER_OPEN, "closed": closed,
                   "error": f"the analysis failed for this configuration: {exc}"}
     out = dict(result)
-    out["controller"] = analyse_controller(ctrl, sim.settings.dt)
     out["elapsed_ms"] = (time.perf_counter() - t0) * 1e3
     return json_safe(out)
 
 
-def _analyse(sim: Any, full: control.StateSpace, point: OperatingPoint,
-             display: int) -> dict[str, Any]:
-    plant, ctrl = sim.plant, sim.controller
-    mvs = [v.name for v in plant.inputs]
-    pvs = [v.name for v in plant.outputs]
-    st = sim.structure
-    mv_idx = [mvs.index(m) for m in st.mvs]
+def _analyse(inp: AnalysisInput) -> dict[str, Any]:
+    full, K = _system(inp.full), _system(inp.K)
+    display, theta, dt = inp.display, inp.theta, inp.dt
+    mvs = [v.name for v in inp.inputs]
+    pvs = [v.name for v in inp.outputs]
+    mv_idx = [mvs.index(m) for m in inp.mvs]
     G = control.ss(full.A, full.B[:, mv_idx], full.C, full.D[:, mv_idx])
-    cv_rows = [pvs.index(c) for c in st.cvs]
-    theta = float(plant.dead_time(plant.params))
-    notes = [point.describe(plant)]
+    cv_rows = [pvs.index(c) for c in inp.cvs]
+    notes = [inp.point]
 
-    want_closed = sim.mode == "auto"
-    dt = float(ctrl.sample_time(ctrl.params)) if ctrl.sampled else 0.0
-    K = ctrl.linear_model(ctrl.params, dt or sim.settings.dt)
+    want_closed = inp.mode == "auto"
     if want_closed and K is None:
-        notes.append(f"the controller {ctrl.title} has no linear model: the plant alone "
-                     "is analysed although the loop is closed")
+        notes.append(f"the controller {inp.controller_title} has no linear model: the plant "
+                     "alone is analysed although the loop is closed")
     closed = want_closed and K is not None
-    mv_of = min(display, len(st.mvs) - 1)  # the MV paired with the CV shown
+    mv_of = min(display, len(inp.mvs) - 1)  # the MV paired with the CV shown
     ls = build_loop(G, K, closed=closed, display=display, mv=mv_of, cv_rows=cv_rows,
                     theta=theta, dt=dt if closed else 0.0)
-    mv, pv = st.mvs[mv_of], st.cvs[display]
-    mv_var = plant.inputs[mvs.index(mv)]
-    pv_var = plant.outputs[pvs.index(pv)]
+    mv, pv = inp.mvs[mv_of], inp.cvs[display]
+    mv_var = inp.inputs[mvs.index(mv)]
+    pv_var = inp.outputs[pvs.index(pv)]
     var = "z" if ls.discrete else "s"
 
     exact: np.ndarray | None = None
@@ -290,7 +358,7 @@ def _analyse(sim: Any, full: control.StateSpace, point: OperatingPoint,
         "margins": marg,
     }
     summary["text"] = summary_lines(summary, closed, pv_var.label, mv_var.label)
-    root_locus = _root_locus(Ltf, ctrl, poles, closed)
+    root_locus = _root_locus(Ltf, inp.gain_name, inp.gain, poles, closed)
     if hidden_unstable.size:
         notes.append(f"unstable: {_modes(hidden_unstable)} not seen from the displayed inputs "
                      "and outputs, but growing in the " + ("closed loop" if closed else "plant")
@@ -303,7 +371,7 @@ def _analyse(sim: Any, full: control.StateSpace, point: OperatingPoint,
     return {
         "banner": BANNER_CLOSED if closed else BANNER_OPEN,
         "closed": closed,
-        "mode": sim.mode,
+        "mode": inp.mode,
         "discrete": ls.discrete,
         "sample_time": ls.dt or None,
         "dead_time": theta,
@@ -311,7 +379,7 @@ def _analyse(sim: Any, full: control.StateSpace, point: OperatingPoint,
         "operating_point": notes[0],
         "pair": {"index": display, "mv": mv, "pv": pv, "mv_label": mv_var.label,
                  "pv_label": pv_var.label},
-        "pairs": [list(p) for p in sim.loops],
+        "pairs": [list(p) for p in zip(inp.mvs, inp.cvs, strict=False)],
         "title": (f"{pv_var.label}/r" if closed else f"{pv_var.label}/{mv_var.label}"),
         "colors": {"pv": pv_var.color, "mv": mv_var.color},
         "units": {"pv": pv_var.unit, "mv": mv_var.unit},
@@ -357,17 +425,14 @@ def _loop_tf(ls: LoopSystem) -> control.TransferFunction | None:
     return _minimal_tf(L)
 
 
-def _root_locus(Ltf: control.TransferFunction | None, ctrl: Any, closed_poles: np.ndarray,
-                closed: bool) -> dict[str, Any] | None:
+def _root_locus(Ltf: control.TransferFunction | None, gain_name: str | None, g0: float,
+                closed_poles: np.ndarray, closed: bool) -> dict[str, Any] | None:
     """Root locus over the controller gain; marked at the present gain."""
     if Ltf is None:
         return None
     rl = control.root_locus_map(Ltf, gains=_RL_GAINS)
     loci = np.asarray(rl.loci)
     present = closed_poles if closed else loci[int(np.argmin(np.abs(_RL_GAINS - 1.0)))]
-    # The controller names the gain its root locus varies; without one, a factor on the law.
-    gain_name = ctrl.gain_parameter if ctrl.gain_parameter in ctrl.params else None
-    g0 = float(ctrl.params[gain_name]) if gain_name else 1.0
     return {
         "gains": _RL_GAINS * g0,
         "gain_name": gain_name or "gain factor",

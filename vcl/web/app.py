@@ -43,6 +43,7 @@ def create_app(settings: Settings | None = None, registry: Registry | None = Non
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        manager.workers.start()  # the analysis process imports while the first page loads
         yield
         await manager.close()
 
