@@ -86,6 +86,8 @@ export class Controls {
     this.built = { plant: null, controller: null, pairingKey: null };
     this.fields = {}; // "plant.J" -> {input, slider, error, param}
     this.lastParam = null;
+    this.refused = {}; // action key (plant, controller, parameters, name) -> why it cannot run
+    this.actionKey = () => "";
     document.getElementById("mode-manual").addEventListener("click", () => this.setMode("manual"));
     document.getElementById("mode-auto").addEventListener("click", () => this.setMode("auto"));
     document.getElementById("controller-select").addEventListener("change", (ev) => {
@@ -110,6 +112,9 @@ export class Controls {
     this.fillSelect("plant-select", plants, state.plant);
     document.getElementById("plant-select-field").hidden = Object.keys(plants).length < 2;
     this.fillSelect("controller-select", controllers, state.controller);
+    if ((plant && this.built.plant !== state.plant) || (ctrl && this.built.controller !== state.controller)) {
+      this.resetAction(); // a tuning result or failure of another plant or controller is stale
+    }
     if (plant && this.built.plant !== state.plant) {
       this.buildParams("plant", plant.parameters, document.getElementById("plant-params"));
       this.built.plant = state.plant;
@@ -203,16 +208,46 @@ export class Controls {
 
   buildActions(actions) {
     const root = document.getElementById("controller-actions");
-    root.replaceChildren(...actions.map((a) => el("button", {
-      type: "button", class: "action", title: a.description || a.label, dataset: { action: a.name },
-      text: a.label,
-      onclick: () => {
-        document.getElementById("action-status").hidden = false;
-        document.getElementById("action-progress").value = 0;
-        document.getElementById("action-text").textContent = `${a.label}: started…`;
-        this.app.send({ type: "action", name: a.name });
-      },
-    })));
+    this.actionLabels = Object.fromEntries(actions.map((a) => [a.name, a.label]));
+    root.replaceChildren(...actions.map((a) => el("span", { class: "action-item" },
+      el("button", {
+        type: "button", class: "action", title: a.description || a.label, dataset: { action: a.name },
+        text: a.label, "aria-describedby": `action-reason-${a.name}`,
+        onclick: () => {
+          document.getElementById("action-status").hidden = false;
+          document.getElementById("action-progress").hidden = false;
+          document.getElementById("action-progress").value = 0;
+          const text = document.getElementById("action-text");
+          delete text.dataset.kind;
+          text.textContent = `${a.label}: started…`;
+          this.pendingAction = a.name;
+          this.app.send({ type: "action", name: a.name });
+        },
+      }),
+      el("p", { class: "action-reason", id: `action-reason-${a.name}`, hidden: true }))));
+  }
+
+  /** Forget the last action's result (a new plant or controller). */
+  resetAction() {
+    document.getElementById("action-status").hidden = true;
+    document.getElementById("action-text").textContent = "";
+    delete document.getElementById("action-text").dataset.kind;
+  }
+
+  /** An action was refused or failed: say why in its own panel; it stays off while that holds. */
+  showActionError(msg) {
+    const text = String(msg.message ?? "");
+    const name = Object.keys(this.actionLabels ?? {}).find((n) => text.startsWith(`${n}:`)) ?? this.pendingAction;
+    const label = this.actionLabels?.[name] ?? name ?? "Action";
+    const why = text.startsWith(`${name}:`) ? text.slice(name.length + 1).trim() : text;
+    document.getElementById("action-status").hidden = false;
+    document.getElementById("action-progress").hidden = true; // not a full bar: nothing was done
+    const out = document.getElementById("action-text");
+    out.dataset.kind = "error";
+    out.textContent = `${label} could not run: ${why}`;
+    // A failure of the action itself (not "still running" or a lock) holds for these settings.
+    if (msg.field === "action" && name) this.refused[this.actionKey(name)] = why;
+    if (this.state) this.update(this.state);
   }
 
   buildLoops(plant, pairing) {
@@ -291,6 +326,8 @@ export class Controls {
 
   // ---------------------------------------------------------------- showing the state
   update(state) {
+    this.state = state;
+    this.actionKey = (name) => JSON.stringify([state.plant, state.plant_params, state.controller, state.controller_params, name]);
     const locks = state.locks;
     const active = document.activeElement;
     for (const [key, entry] of Object.entries(this.fields)) {
@@ -351,8 +388,15 @@ export class Controls {
       if (input) input.disabled = !!lockNote(locks, "setpoint");
     }
     for (const btn of document.querySelectorAll("#controller-actions button")) {
-      // One action at a time: the server refuses a second while the first runs.
-      btn.disabled = !!ctrlNote || !!lockNote(locks, "actions") || !!state.action;
+      // One action at a time: the server refuses a second while the first runs. An action that
+      // failed for these plant and controller settings stays off, with the reason, until they change.
+      const why = this.refused[this.actionKey(btn.dataset.action)];
+      btn.disabled = !!ctrlNote || !!lockNote(locks, "actions") || !!state.action || !!why;
+      const reason = document.getElementById(`action-reason-${btn.dataset.action}`);
+      if (reason) {
+        reason.hidden = !why;
+        reason.textContent = why ? `Not available with these settings: ${why}` : "";
+      }
     }
   }
 
@@ -365,6 +409,10 @@ export class Controls {
 
   /** Show an error from the server next to the control it concerns; true when one was found. */
   showServerError(msg) {
+    if (msg.request === "action" || msg.field === "action") {
+      this.showActionError(msg);
+      return "action";
+    }
     const entry = msg.request === "set_params" ? this.fieldOf(msg.field) : null;
     if (!entry) return null;
     this.showError(entry, msg.message);

@@ -87,6 +87,21 @@ function applyState(state) {
     if ([...speed.options].some((o) => o.value === v)) speed.value = v;
   }
   if (prev && prev.action && !state.action) document.getElementById("action-progress").value = 1;
+  // A stopped run's message stays beside Run and the parameters until Run or Clear (or a new
+  // plant) removes its cause: the state says so with stopped_reason.
+  if (!state.stopped_reason || (prev && prev.epoch !== state.epoch)) showStopped(null);
+  else if (document.getElementById("run-message").hidden) showStopped(`the run was stopped (${state.stopped_reason})`);
+}
+
+/** Show (text) or remove (null) why the run stopped, next to Run/Stop and the parameters. */
+function showStopped(text) {
+  for (const id of ["run-message", "interaction-message"]) {
+    const p = document.getElementById(id);
+    p.textContent = text ? `Stopped: ${text}` : "";
+    p.hidden = !text;
+  }
+  if (text) status.error(`Stopped: ${text}`, "stopped", true);
+  else status.clear("stopped");
 }
 
 on("welcome", (msg) => {
@@ -138,7 +153,7 @@ on("notice", (msg) => status.notice(msg.message));
 on("stopped", (msg) => {
   app.sim.setRun(false, msg.t);
   status.running(false);
-  if (msg.message) status.error(msg.message);
+  showStopped(msg.message || `the run was stopped (${msg.reason})`);
 });
 
 on("action_progress", (msg) => {

@@ -44,13 +44,14 @@ export class Status {
    * Show an error. `source` names the control it concerns ("plant.J", "t-range", "generator"):
    * `clear(source)` removes it once that control's value is accepted again.
    */
-  error(text, source = null) {
+  error(text, source = null, persistent = false) {
     const m = $("status-message");
     m.textContent = text;
     m.dataset.kind = "error";
     this.source = source;
     clearTimeout(this.timer);
-    this.timer = setTimeout(() => { if (m.textContent === text) m.textContent = ""; }, 15000);
+    // A persistent error (a stopped run) stays until its cause is gone: clear(source).
+    if (!persistent) this.timer = setTimeout(() => { if (m.textContent === text) m.textContent = ""; }, 15000);
   }
 
   /** Remove the status line's error if it came from `source`. */
