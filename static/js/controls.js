@@ -3,6 +3,7 @@
 // at once; the state message that follows is the truth the controls show.
 
 import { byName, el, fmt, loopColumns, throttle, variables } from "./util.js";
+import { guardErase } from "./confirm.js";
 
 const LOG_STEPS = 1000;
 
@@ -93,8 +94,18 @@ export class Controls {
     document.getElementById("controller-select").addEventListener("change", (ev) => {
       app.send({ type: "set_controller", name: ev.target.value });
     });
-    document.getElementById("plant-select").addEventListener("change", (ev) => {
-      app.send({ type: "set_plant", name: ev.target.value });
+    document.getElementById("plant-select").addEventListener("change", async (ev) => {
+      const sel = ev.target;
+      const name = sel.value;
+      const title = sel.selectedOptions[0]?.textContent ?? name;
+      const ok = await guardErase(app, {
+        title: "Swap the plant?",
+        text: `A new plant starts a new record: the run recorded so far (${app.state?.plant_title ?? "this plant"}) is erased. Export it first to keep it.`,
+        verb: "Swap",
+        done: `The plant is now ${title}: a new record started`,
+        erase: () => app.send({ type: "set_plant", name }),
+      });
+      if (!ok && app.state) sel.value = app.state.plant; // cancelled: the menu shows the plant in force
     });
   }
 

@@ -2,6 +2,7 @@
 // slider, signal generator and export.
 
 import { byName, el, fmt, loopColumns, throttle, variables } from "./util.js";
+import { guardErase } from "./confirm.js";
 
 const $ = (id) => document.getElementById(id);
 const GEN_FIELDS = ["amplitude", "offset", "period", "duty", "start"];
@@ -14,12 +15,18 @@ export class SimulationTab {
     this.t = 0;
     this.lookingBack = false;
     $("run-button").addEventListener("click", () => app.send({ type: this.running ? "stop" : "run" }));
-    $("clear-button").addEventListener("click", () => {
-      app.send({ type: "clear" });
-      app.chart.reset();
-      app.animation.resetValues();
-      this.setLookback(null);
-    });
+    $("clear-button").addEventListener("click", () => guardErase(app, {
+      title: "Clear the recorded run?",
+      text: `Clear erases the ${fmt(this.t)} s recorded so far and restarts at t = 0. Export it first to keep it.`,
+      verb: "Clear",
+      done: "Cleared: a new record starts at t = 0",
+      erase: () => {
+        app.send({ type: "clear" });
+        app.chart.reset();
+        app.animation.resetValues();
+        this.setLookback(null);
+      },
+    }));
     $("speed-select").addEventListener("change", (ev) => app.send({ type: "set_speed", factor: Number(ev.target.value) }));
     $("export-csv").addEventListener("click", () => this.download("csv"));
     $("export-ascii").addEventListener("click", () => this.download("ascii"));
