@@ -129,7 +129,7 @@ def test_the_session_id_never_reaches_the_log(server_with_log) -> None:
         log = read_log()
         assert "/api/sessions/…/export" in log  # the request was logged, without its id
         assert client.session not in log
-        assert client.session[:12] not in log
+        assert client.session[:6] not in log  # not even a prefix: logs say "#1"
     finally:
         client.close()
 

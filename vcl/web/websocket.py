@@ -266,7 +266,7 @@ async def websocket(
                 field, message = describe_error(exc)
                 session.error(field, message, msg.type)
             except Exception as exc:  # a bug in a module: report it, keep the session
-                log.exception("session %s: %s failed", session.id[:6], msg.type)
+                log.exception("session %s: %s failed", session.tag, msg.type)
                 session.error("message", f"{msg.type} failed: {exc}", msg.type)
     except Exception:
         log.exception("websocket failed")

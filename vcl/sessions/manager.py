@@ -1,0 +1,147 @@
+"""All sessions of one server process: creation, resumption after a reload, expiry, slots."""
+
+from __future__ import annotations
+
+import asyncio
+import itertools
+import logging
+import secrets
+import time
+from typing import Any
+
+from ..engine import Simulation
+from ..registry import Registry
+from ..settings import Settings
+from ..workers import Workers
+from .errors import SessionLimit
+from .session import Session
+
+__all__ = ["SessionManager"]
+
+log = logging.getLogger("vcl.sessions")
+
+
+class SessionManager:
+    """All sessions of one server process.
+
+    Parameters
+    ----------
+    registry
+        Where plants and controllers are looked up.
+    settings
+        Grace period, limits, locks and the default modules.
+    """
+
+    def __init__(self, registry: Registry, settings: Settings) -> None:
+        self.registry = registry
+        self.settings = settings
+        self.sessions: dict[str, Session] = {}
+        self.workers = Workers(settings.analysis_processes)
+        self._expiry: dict[str, asyncio.TimerHandle] = {}
+        # Logs name sessions by a serial number: the id is a bearer token, and never logged.
+        self._serial = itertools.count(1)
+
+    def _default(self, kind: str) -> Any:
+        table = self.registry.plants if kind == "plant" else self.registry.controllers
+        locks = self.settings.locks
+        wanted = (locks.plant or self.settings.default_plant if kind == "plant"
+                  else locks.controller or self.settings.default_controller)
+        if wanted in table:
+            return table[wanted]
+        if not table:
+            raise SessionLimit(f"no {kind} is registered on this server")
+        return next(iter(table.values()))
+
+    def create(self) -> Session:
+        """A new session with the default plant and controller, its task started.
+
+        When the server is full, the session whose tab closed longest ago (at least
+        ``settings.evict_after`` seconds) gives its slot up; otherwise `SessionLimit`, and
+        `retry_after` says when to try again.
+        """
+        if len(self.sessions) >= self.settings.max_sessions and not self._evict_one():
+            raise SessionLimit(f"the server holds its maximum of {self.settings.max_sessions} "
+                               f"sessions; try again in {self.retry_after():.0f} s")
+        sim = Simulation(self._default("plant")(), self._default("controller")())
+        sid = secrets.token_urlsafe(24)
+        session = Session(sid, sim, self, tag=f"#{next(self._serial)}")
+        session.apply_mode_lock()
+        self.sessions[sid] = session
+        session.start()
+        log.info("session %s created (%d open)", session.tag, len(self.sessions))
+        return session
+
+    def get(self, sid: str) -> Session | None:
+        return self.sessions.get(sid)
+
+    def resume(self, sid: str | None) -> Session | None:
+        """The session ``sid`` if it still exists; its removal is called off."""
+        if not sid:
+            return None
+        session = self.sessions.get(sid)
+        if session is None:
+            return None
+        handle = self._expiry.pop(sid, None)
+        if handle is not None:
+            handle.cancel()
+        return session
+
+    def release(self, session: Session) -> None:
+        """The connection closed: remove the session after the grace period."""
+        loop = asyncio.get_running_loop()
+        old = self._expiry.pop(session.id, None)
+        if old is not None:
+            old.cancel()
+        session.expires_at = time.time() + self.settings.grace_period
+        self._expiry[session.id] = loop.call_later(
+            self.settings.grace_period, lambda: loop.create_task(self._expire(session.id))
+        )
+
+    # -- slots of closed tabs (issue 13): a full server lends them to new students -------------
+    def _closed_for(self, session: Session, now: float) -> float:
+        """Seconds since ``session``'s tab closed (-1 while it is connected)."""
+        if session.connected or session.expires_at is None:
+            return -1.0
+        return now - (session.expires_at - self.settings.grace_period)
+
+    def _evict_one(self) -> bool:
+        """Remove the session closed longest ago, if that is ``evict_after`` or more."""
+        now = time.time()
+        closed = [(self._closed_for(s, now), s) for s in self.sessions.values()]
+        age, victim = max(closed, key=lambda c: c[0], default=(-1.0, None))
+        if victim is None or age < self.settings.evict_after:
+            return False
+        handle = self._expiry.pop(victim.id, None)
+        if handle is not None:
+            handle.cancel()
+        del self.sessions[victim.id]
+        asyncio.get_running_loop().create_task(victim.close())
+        log.info("session %s gave its slot to a new one (closed %.0f s ago)", victim.tag, age)
+        return True
+
+    def retry_after(self) -> float:
+        """Seconds until a full server can take a new session, as far as it can tell."""
+        now = time.time()
+        waits = [self.settings.evict_after - age for s in self.sessions.values()
+                 if (age := self._closed_for(s, now)) >= 0]
+        # Every session in use: a slot frees when a tab closes, evict_after later at the earliest.
+        return max(1.0, min(waits, default=self.settings.evict_after))
+
+    async def _expire(self, sid: str) -> None:
+        self._expiry.pop(sid, None)
+        session = self.sessions.get(sid)
+        if session is None or session.connected:
+            return
+        del self.sessions[sid]
+        await session.close()
+        log.info("session %s removed after its grace period (%d open)", session.tag,
+                 len(self.sessions))
+
+    async def close(self) -> None:
+        for handle in self._expiry.values():
+            handle.cancel()
+        self._expiry.clear()
+        for session in list(self.sessions.values()):
+            await session.close()
+        self.sessions.clear()
+        self.workers.shutdown()

@@ -1,0 +1,352 @@
+"""One user's lab: a simulation, its pacer, and the connection it talks to (seed 2.3.5).
+
+The session is the core the other modules of this package serve: `pacer` advances its
+simulation against the wall clock, `handlers` apply its inbound messages, and the manager's
+`vcl.workers` run its slow work (compiles, analyses, actions) on copies of what they need.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..engine import ConfigError, Simulation
+from ..export import column_info
+from ..model import ParameterError
+from ..protocol import dumps
+from . import handlers
+from .pacer import Pacer
+
+if TYPE_CHECKING:
+    from .manager import SessionManager
+
+__all__ = ["Session", "snapshot", "RESUME_ROWS"]
+
+log = logging.getLogger("vcl.sessions")
+
+#: A connection with more queued frames than this is too slow: further frames are dropped
+#: (the history keeps every sample; the page can ask for it) rather than piling up in memory.
+MAX_QUEUED_FRAMES = 40
+ANALYSIS_DEBOUNCE = 0.03
+PROGRESS_INTERVAL = 0.1
+#: Rows a resumed page gets back at full resolution: as many as its chart keeps (chart.js
+#: MAX_ROWS); older rows come on request, thinned (``history`` with t0, t1, max_points).
+RESUME_ROWS = 20_000
+
+
+def snapshot(sim: Simulation) -> Simulation:
+    """A copy of ``sim`` a worker thread may read while the original goes on running."""
+    return sim.snapshot()
+
+
+def _tf_coefficients(sim: Simulation) -> list[dict[str, Any]] | None:
+    """The controller's transfer function per loop as num/den lists (the Controller tab)."""
+    ctrl = sim.controller
+    try:
+        dt = ctrl.sample_time(ctrl.params) if ctrl.sampled else sim.settings.dt
+        tf = ctrl.transfer_function(ctrl.params, dt)
+    except Exception as exc:  # a module bug must not break the state message
+        log.warning("transfer_function of %s failed: %r", sim.controller.name, exc)
+        return None
+    if tf is None:
+        return None
+    num = np.atleast_1d(np.asarray(tf.num[0][0], dtype=float)).tolist()
+    den = np.atleast_1d(np.asarray(tf.den[0][0], dtype=float)).tolist()
+    # dt is None for a continuous TF (in s), the sample time for a discrete one (in z).
+    ts = None if not tf.dt else (float(dt) if tf.dt is True else float(tf.dt))
+    return [{"mv": mv, "pv": pv, "num": num, "den": den, "dt": ts} for mv, pv in sim.loops]
+
+
+
+
+@dataclass
+class _Analysis:
+    handle: asyncio.TimerHandle | None = None
+    busy: bool = False
+    again: bool = False
+    pv: str | None = None  # the loop shown, chosen by the page; None = the first
+
+
+class Session:
+    """One user's lab: a simulation, its pacing task, and the connection it talks to.
+
+    Parameters
+    ----------
+    sid
+        The session id (from `secrets`): a bearer token, never logged.
+    sim
+        The simulation.
+    manager
+        The owner (registry, settings, workers).
+    tag
+        What the logs call the session ("#12").
+    """
+
+    def __init__(self, sid: str, sim: Simulation, manager: SessionManager,
+                 tag: str = "") -> None:
+        self.id = sid
+        self.tag = tag
+        self.sim = sim
+        self.manager = manager
+        self.running = False
+        self.speed = 1.0
+        self.epoch = 0  # counts Clear and plant swaps: the page restarts its chart on a new one
+        self.stopped_reason: str | None = None
+        self.connected_at: float | None = None
+        self.expires_at: float | None = None
+        self._send: Callable[[str, bool], None] | None = None
+        self._queued: Callable[[], int] = lambda: 0
+        self._kick: Callable[[], None] | None = None
+        self.pacer = Pacer(self)
+        self._task: asyncio.Task[None] | None = None
+        self._analysis = _Analysis()
+        self.action: str | None = None
+        #: What the session is preparing in a worker (a new structure compiling), or None.
+        self.preparing: str | None = None
+        self.closed = False
+
+    # ------------------------------------------------------------------ connection
+    def attach(
+        self,
+        send: Callable[[str, bool], None],
+        queued: Callable[[], int],
+        kick: Callable[[], None] | None = None,
+    ) -> None:
+        """Route outbound messages to a connection: ``send(text, is_frame)``.
+
+        A connection already attached (the same session opened in a second tab) is told so and
+        closed with ``kick``: one session, one page.
+        """
+        if self._send is not None and self._send != send:
+            self.send({"type": "notice", "reason": "replaced", "message": "this session was "
+                       "opened in another tab or window; this one is disconnected"})
+            if self._kick is not None:
+                self._kick()
+        self._send, self._queued, self._kick = send, queued, kick
+        self.expires_at = None
+
+    def detach(self, send: Callable[[str, bool], None]) -> bool:
+        """Forget ``send`` if it is still the current connection; True when it was."""
+        if self._send == send:  # bound methods: equal, never identical
+            self._send, self._queued, self._kick = None, lambda: 0, None
+            return True
+        return False
+
+    @property
+    def connected(self) -> bool:
+        return self._send is not None
+
+    def send(self, msg: dict[str, Any]) -> None:
+        if self._send is not None:
+            self._send(dumps(msg), False)
+
+    def error(self, field: str, message: str, request: str | None = None, **extra: Any) -> None:
+        self.send({"type": "error", "field": field, "message": message, "request": request,
+                   **extra})
+
+    # ------------------------------------------------------------------ state
+    def locks(self) -> dict[str, object]:
+        return self.manager.settings.locks.active()
+
+    def state(self) -> dict[str, Any]:
+        """The whole configuration as the page needs it (the "state" message)."""
+        sim = self.sim
+        d = sim.describe()
+        try:  # a plugin's faulty notes() must not cost the page its state
+            notes = [str(n) for n in sim.controller.notes()]
+        except Exception as exc:  # noqa: BLE001
+            notes = [f"{sim.controller.name}: notes() failed ({exc})"]
+        d.update(
+            type="state",
+            session=self.id,
+            plant_title=sim.plant.title,
+            controller_title=sim.controller.title,
+            loop="closed" if sim.mode == "auto" else "open",
+            running=self.running,
+            speed=self.speed,
+            columns=column_info(sim),
+            transfer_functions=_tf_coefficients(sim),
+            locks=self.locks(),
+            rows=sim.history.rows,
+            epoch=self.epoch,
+            period=sim.settings.period_steps * sim.settings.dt,
+            record_dt=sim.settings.record_every * sim.settings.dt,
+            action=self.action,
+            stopped_reason=self.stopped_reason,
+            dead_time=sim.dead_time(),
+            controller_notes=notes,
+            # The declarations of the modules as built (a plant's size, a controller's
+            # parameters may follow structural parameters): the page builds its controls,
+            # signal targets and traces from these, never from a default instance.
+            plant_info=type(sim.plant).info(sim.plant),
+            controller_info=type(sim.controller).info(sim.controller),
+            preparing=self.preparing,
+            overruns={"count": sim.overruns[0], "worst": sim.overruns[1]},
+        )
+        return d
+
+    def send_state(self) -> None:
+        self.send(self.state())
+
+    def history_message(self, reason: str, t0: float | None = None, t1: float | None = None,
+                        max_points: int | None = None) -> dict[str, Any]:
+        """A window of the history (``t0`` None: the last `RESUME_ROWS` rows, whole).
+
+        Costs what it returns, not what is recorded (`vcl.history.History.window`); reads a
+        snapshot, so a worker thread may build it while the run goes on.
+        """
+        sim = self.sim
+        h = sim.history.snapshot()
+        if t0 is None:
+            start = max(sim.t - RESUME_ROWS * sim.settings.record_every * sim.settings.dt, 0.0)
+            cols, data = h.window(start, float("inf"), RESUME_ROWS)
+        else:
+            cols, data = h.window(t0, t1 if t1 is not None else sim.t, max_points or 2000)
+        return {"type": "history", "reason": reason, "columns": cols, "rows": data,
+                "t0": t0, "t1": t1, "t": sim.t, "epoch": self.epoch}
+
+    # ------------------------------------------------------------------ the pacing task
+    def start(self) -> None:
+        self._task = asyncio.get_running_loop().create_task(self.pacer.run(),
+                                                            name=f"vcl-session{self.tag}")
+
+    async def close(self) -> None:
+        self.closed = True
+        self.pacer.wake.set()
+        if self._analysis.handle is not None:
+            self._analysis.handle.cancel()
+        if self._task is not None:
+            self._task.cancel()
+            try:
+                await self._task
+            except asyncio.CancelledError:
+                pass
+
+    def set_running(self, running: bool) -> None:
+        self.running = running
+        if running:
+            self.stopped_reason = None
+            self.pacer.wake.set()
+
+    def stop(self, message: str, reason: str) -> None:
+        """Stop the run and say why (a divergence, a full history, a module's bug)."""
+        self.running = False
+        self.stopped_reason = reason
+        self.error("simulation", message, None)
+        self.send({"type": "stopped", "reason": reason, "message": message, "t": self.sim.t})
+        self.send_state()
+
+    def send_frame(self, rows: np.ndarray) -> None:
+        if self._send is None:
+            return
+        if self._queued() > MAX_QUEUED_FRAMES:
+            return  # the client cannot keep up; the samples stay in the history
+        msg = {"type": "frame", "columns": self.sim.history.columns, "rows": rows,
+               "t": self.sim.t, "running": self.running, "epoch": self.epoch}
+        self._send(dumps(msg), True)
+
+    # ------------------------------------------------------------------ inbound messages
+    async def handle(self, msg: Any) -> None:
+        """Apply one validated inbound message (`vcl.sessions.handlers.handle`)."""
+        await handlers.handle(self, msg)
+
+    def apply_mode_lock(self) -> None:
+        lock = self.manager.settings.locks.mode
+        if lock is not None and self.sim.mode != lock:
+            self.sim.set_mode(lock)
+
+    def changed(self) -> None:
+        """A change the state and the analysis depend on."""
+        self.send_state()
+        self.request_analysis()
+
+    # ------------------------------------------------------------------ analysis (worker thread)
+    def request_analysis(self, delay: float = ANALYSIS_DEBOUNCE) -> None:
+        """Recompute the analysis soon; changes within ``delay`` are folded into one run."""
+        if self.closed:
+            return
+        a = self._analysis
+        if a.busy:
+            a.again = True
+            return
+        if a.handle is not None:
+            a.handle.cancel()
+        loop = asyncio.get_running_loop()
+        a.handle = loop.call_later(delay, lambda: loop.create_task(self._analyse()))
+
+    async def _analyse(self) -> None:
+        a = self._analysis
+        a.handle, a.busy, a.again = None, True, False
+        try:
+            snap = snapshot(self.sim)
+            pv = a.pv if a.pv in snap.structure.cvs else None
+            result = await self.manager.workers.analyse(snap, pv)
+            if not self.closed:
+                self.send({**dict(result), "type": "analysis", "epoch": self.epoch})
+        except Exception as exc:
+            log.warning("session %s: analysis failed: %r", self.tag, exc)
+            self.error("analysis", f"the analysis failed: {exc}", "analyse")
+        finally:
+            a.busy = False
+        if a.again and not self.closed:
+            self.request_analysis()
+
+    # ------------------------------------------------------------------ actions (worker thread)
+    def show_loop(self, pv: str | None) -> None:
+        """The loop the page's Analysis tab shows (None: the first)."""
+        self._analysis.pv = pv
+
+    def send_text(self, text: str) -> None:
+        """Send an already encoded message (one built in a worker)."""
+        if self._send is not None:
+            self._send(text, False)
+
+    async def run_action(self, name: str, snap: Simulation) -> None:
+        loop = asyncio.get_running_loop()
+        ctrl, plant = snap.controller, snap.plant
+        last = [0.0]
+
+        def progress(fraction: float, text: str = "") -> None:
+            # Called from the worker thread: throttle there, then hand over to the loop.
+            now = time.monotonic()
+            if now - last[0] < PROGRESS_INTERVAL and fraction < 1.0:
+                return
+            last[0] = now
+            msg = {"type": "action_progress", "name": name, "fraction": float(fraction),
+                   "text": str(text)}
+            loop.call_soon_threadsafe(self.send, msg)
+
+        try:
+            result = await loop.run_in_executor(self.manager.workers.threads, ctrl.run_action,
+                                                name, plant, progress)
+        except Exception as exc:
+            self.action = None
+            log.warning("session %s: action %s failed: %r", self.tag, name, exc)
+            self.error("action", f"{name}: {exc}", "action")
+            self.send_state()
+            return
+        self.action = None
+        params = dict(result.params)
+        applied = False
+        note = ""
+        # Apply at this boundary, unless the user swapped the controller or the plant meanwhile
+        # (set_plant and set_controller are refused while an action runs; a Clear is not).
+        same = type(self.sim.controller) is type(ctrl) and type(self.sim.plant) is type(plant)
+        if params and same:
+            try:
+                self.sim.set_controller_params(params)
+                applied = True
+            except (ConfigError, ParameterError) as exc:
+                note = f"the result was not applied: {exc}"
+        elif params:
+            note = "the controller was changed meanwhile: the result was not applied"
+        self.send({"type": "action_result", "name": name, "message": result.message,
+                   "params": params, "details": result.details, "applied": applied,
+                   "note": note})
+        self.changed()
