@@ -123,20 +123,27 @@ export class Controls {
     this.fillSelect("plant-select", plants, state.plant);
     document.getElementById("plant-select-field").hidden = Object.keys(plants).length < 2;
     this.fillSelect("controller-select", controllers, state.controller);
+    // A module is rebuilt when its name or its declarations change (a structural parameter
+    // may change its variables or parameters), not only when another one is chosen.
+    const plantKey = plant && JSON.stringify([state.plant, plant.parameters.map((p) => p.name),
+      (plant.inputs ?? []).map((v) => v.name), (plant.outputs ?? []).map((v) => v.name)]);
+    const ctrlKey = ctrl && JSON.stringify([state.controller, ctrl.parameters.map((p) => p.name)]);
     if ((plant && this.built.plant !== state.plant) || (ctrl && this.built.controller !== state.controller)) {
       this.resetAction(); // a tuning result or failure of another plant or controller is stale
     }
-    if (plant && this.built.plant !== state.plant) {
+    if (plant && this.built.plantKey !== plantKey) {
       this.buildParams("plant", plant.parameters, document.getElementById("plant-params"));
       this.built.plant = state.plant;
+      this.built.plantKey = plantKey;
       this.built.pairingKey = null;
     }
-    if (ctrl && this.built.controller !== state.controller) {
+    if (ctrl && this.built.ctrlKey !== ctrlKey) {
       this.buildParams("controller", ctrl.parameters, document.getElementById("controller-params"));
       this.buildActions(ctrl.actions ?? []);
       this.built.controller = state.controller;
+      this.built.ctrlKey = ctrlKey;
     }
-    const key = JSON.stringify(state.pairing);
+    const key = JSON.stringify([state.pairing, plantKey]);
     if (plant && this.built.pairingKey !== key) {
       this.buildLoops(plant, state.pairing ?? []);
       this.built.pairingKey = key;

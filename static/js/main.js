@@ -54,11 +54,27 @@ initTabs(document.querySelector('[role="tablist"]'), (id) => {
   if (id === "simulation") app.chart.dirty = true; // plotly cannot size a hidden chart
 });
 
+/**
+ * The catalog with the present plant and controller as built: their variables, parameters and
+ * pairings come from the state (plant_info, controller_info), since they may follow structural
+ * parameters (a cascade's number of tanks, an LQR's weight per CV); the catalog keeps what
+ * never changes (documentation, animation).
+ */
+function builtCatalog(catalog, state) {
+  const merge = (list, name, info) => list.map((m) => (m.name === name && info ? { ...m, ...info } : m));
+  return {
+    ...catalog,
+    plants: merge(catalog.plants, state.plant, state.plant_info),
+    controllers: merge(catalog.controllers, state.controller, state.controller_info),
+  };
+}
+
 function applyState(state) {
   const prev = app.state;
   app.state = state;
   if (!app.catalog) return;
-  const plant = byName(app.catalog.plants)[state.plant];
+  const catalog = builtCatalog(app.catalog, state);
+  const plant = byName(catalog.plants)[state.plant];
   if (app.epoch !== null && state.epoch !== undefined && state.epoch !== app.epoch) {
     app.chart.reset();
     app.animation.resetValues();
@@ -66,8 +82,8 @@ function applyState(state) {
   if (state.epoch !== undefined) app.epoch = state.epoch;
   document.getElementById("plant-title").textContent =
     `${state.plant_title ?? plant?.title ?? state.plant} · ${state.controller_title ?? state.controller}`;
-  app.controls.render(app.catalog, state);
-  app.sim.render(app.catalog, state);
+  app.controls.render(catalog, state);
+  app.sim.render(catalog, state);
   app.sim.setRun(state.running, state.t);
   if (plant) {
     app.animation.setPlant(plant);
@@ -80,7 +96,8 @@ function applyState(state) {
   status.time(state.t ?? 0);
   document.body.dataset.mode = state.mode;
   document.body.dataset.running = String(!!state.running);
-  showDocs(app.catalog, state, shownDocs);
+  showDocs(catalog, state, shownDocs);
+  status.preparing(state.preparing);
   const speed = document.getElementById("speed-select");
   if (state.speed !== undefined && document.activeElement !== speed) {
     const v = String(state.speed);

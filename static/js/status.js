@@ -63,6 +63,22 @@ export class Status {
     this.source = null;
   }
 
+  /**
+   * While the server compiles a new structure (state.preparing: "switching to the plant …"),
+   * say so until it is done; the run goes on with the old structure meanwhile.
+   */
+  preparing(what) {
+    const m = $("status-message");
+    if (what) {
+      m.textContent = `Preparing: ${what}; the run goes on meanwhile`;
+      m.dataset.kind = "preparing";
+      clearTimeout(this.timer);
+    } else if (m.dataset.kind === "preparing") {
+      m.textContent = "";
+      delete m.dataset.kind;
+    }
+  }
+
   notice(text) {
     const m = $("status-message");
     m.textContent = text;
