@@ -17,9 +17,12 @@ default engine settings (1 ms RK4 steps, periods of 50 steps = 20 frames a secon
 
 from __future__ import annotations
 
+import array
 import asyncio
+import base64
 import contextlib
 import json
+import multiprocessing
 import os
 import socket
 import statistics
@@ -33,6 +36,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
+import orjson
 
 from .engine import EngineSettings, Simulation
 from .registry import Registry
@@ -49,6 +53,14 @@ __all__ = [
     "analyse_cost",
     "run_all",
     "format_report",
+    "SoakResult",
+    "soak",
+    "format_soak",
+    "AbuseScenario",
+    "AbuseResult",
+    "ABUSES",
+    "abuse",
+    "format_abuse",
 ]
 
 THRESHOLD = 0.95  # fraction of real time a session must keep
@@ -72,6 +84,17 @@ class BenchConfig:
         Analyses of DC motor + PID timed (cache cleared each time).
     stall_clients
         Users kept running while one more triggers analyses (`StallPoint`).
+    compile_clients
+        The same while one more compiles new structures.
+    soak_sessions, soak_minutes, soak_warmup, soak_sample
+        The soak (`soak`): sessions, minutes measured after a warm-up of ``soak_warmup``
+        seconds, and seconds between samples of the server's memory.
+    abuse_victims, abuse_window, abuse_prefill, abuse_settle
+        The abuse mode (`abuse`): sessions at real time, seconds each scenario is measured,
+        seconds an abuser runs as fast as possible beforehand to have a long record, and seconds
+        of quiet between scenarios.
+    churn_connections
+        Connections the churn abuser opens and closes.
     """
 
     repeats: int = 7
@@ -83,12 +106,22 @@ class BenchConfig:
     analyse_trials: int = 5
     stall_clients: int = 100
     compile_clients: int = 50
+    soak_sessions: int = 100
+    soak_minutes: float = 10.0
+    soak_warmup: float = 20.0
+    soak_sample: float = 5.0
+    abuse_victims: int = 50
+    abuse_window: float = 10.0
+    abuse_prefill: float = 8.0
+    abuse_settle: float = 3.0
+    churn_connections: int = 1000
 
     @classmethod
     def quick(cls) -> BenchConfig:
         return cls(repeats=3, periods=60, ladder=(10, 50), warmup=0.8, window=1.5,
                    delay_trials=5, analyse_trials=2, stall_clients=20,
-                   compile_clients=20)
+                   compile_clients=20, soak_warmup=3.0, soak_sample=1.0, abuse_window=3.0,
+                   abuse_prefill=2.0, abuse_settle=1.0)
 
 
 def bench_simulation(reg: Registry | None = None) -> Simulation:
@@ -169,6 +202,9 @@ class Server:
 
     def cpu(self) -> float | None:
         return process_cpu_seconds(self.pid)
+
+    def rss(self) -> int | None:
+        return process_rss(self.pid)
 
 
 @contextlib.contextmanager
@@ -387,6 +423,17 @@ async def _compiles(busy: _Client, window: float) -> None:
 _LOADS = {"analyses": _analyses, "compiles": _compiles}
 
 
+def _figures(clients: Sequence[_Client], t0: float, t1: float) -> tuple[float, float, float]:
+    """The clients' 10th-percentile real-time rate, and the p99 and largest frame interval (ms)
+    over all of them, in the wall-clock window [t0, t1]."""
+    rates = np.array([c.rate(t0, t1) for c in clients] or [0.0])
+    gaps = np.concatenate([c.gaps(t0, t1) for c in clients] or [np.zeros(0)])
+    if gaps.size == 0:
+        gaps = np.zeros(1)
+    return (float(np.percentile(rates, 10)), float(np.percentile(gaps, 99) * 1e3),
+            float(gaps.max() * 1e3))
+
+
 async def _stall(server: Server, n: int, cfg: BenchConfig, load: str) -> StallPoint:
     clients = [_Client(server.url) for _ in range(n)]
     busy = _Client(server.url)
@@ -397,9 +444,7 @@ async def _stall(server: Server, n: int, cfg: BenchConfig, load: str) -> StallPo
         await asyncio.sleep(cfg.warmup)
 
         def measure(t0: float, t1: float) -> tuple[float, float]:
-            rates = np.array([c.rate(t0, t1) for c in clients])
-            gaps = np.concatenate([c.gaps(t0, t1) for c in clients] or [np.zeros(1)])
-            return float(np.percentile(rates, 10)), float(np.percentile(gaps, 99) * 1e3)
+            return _figures(clients, t0, t1)[:2]
 
         t0 = time.perf_counter()
         await asyncio.sleep(cfg.window)
@@ -515,6 +560,602 @@ def analyse_cost(trials: int, reg: Registry | None = None) -> list[float] | None
         fn(sim)
         out.append((time.perf_counter() - t0) * 1e3)
     return out
+
+
+# ---------------------------------------------------------------------------- (f) and (g)
+#: What every soak and abuse session runs: DC motor + PID in Auto after a square-wave set point.
+SOAK_SETUP: tuple[dict, ...] = (
+    *AUTO_SETUP[:2],
+    {"type": "set_signal", "target": "setpoint:omega",
+     "signal": {"kind": "square", "amplitude": 1.0, "period": 4.0}},
+    {"type": "run"},
+)
+
+#: Samples a session records per simulated second (1 ms steps, one row every 10 steps).
+RECORD_RATE = 100.0
+
+#: Bytes of one recorded number (float64).
+CELL_BYTES = 8
+
+#: What the page asks for at each move of its look-back slider (static/js/simulation.js).
+PAGE_MAX_POINTS = 4000
+
+#: The server's own limits, as `vcl serve` has them by default: the abuse is measured against
+#: what a class would meet, not against the benchmark's relaxed server.
+DEFAULT_LIMITS = {"VCL_GRACE_PERIOD": "60", "VCL_MAX_SESSIONS": "300", "VCL_RATE": "60",
+                  "VCL_BURST": "120"}
+
+
+def process_rss(pid: int) -> int | None:
+    """Resident memory of a process in bytes (``VmRSS`` in Linux ``/proc``), or None elsewhere."""
+    try:
+        with open(f"/proc/{pid}/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
+
+
+def descendants(pid: int) -> list[int]:
+    """Process ids of the children of ``pid``, theirs, and so on (Linux ``/proc``)."""
+    found: list[int] = []
+    todo = [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            tasks = os.listdir(f"/proc/{p}/task")
+        except OSError:
+            continue
+        for tid in tasks:
+            try:
+                with open(f"/proc/{p}/task/{tid}/children", encoding="ascii") as f:
+                    kids = [int(x) for x in f.read().split()]
+            except (OSError, ValueError):
+                continue
+            found += kids
+            todo += kids
+    return found
+
+
+def children_rss(pid: int) -> int:
+    """Resident memory of every descendant of ``pid`` (the analysis worker), in bytes."""
+    return sum(process_rss(k) or 0 for k in descendants(pid))
+
+
+class _LightClient(_Client):
+    """A load client that decodes only what it measures.
+
+    A frame's simulated time is read from the end of its text (``"t":`` follows the rows in
+    what the server writes) and stored in two float arrays; other messages are parsed with
+    orjson. On a 2-core machine the clients share the cores with the server, and a client that
+    decoded every row would be measuring itself.
+    """
+
+    def __init__(self, url: str) -> None:
+        super().__init__(url)
+        self.wall = array.array("d")
+        self.sim_t = array.array("d")
+        self.columns = 0  # of the first frame
+        self.counts: dict[str, int] = {}  # messages received by type, frames aside
+        self.received = 0  # bytes of text received
+
+    async def _read(self) -> None:
+        with contextlib.suppress(Exception):
+            async for raw in self.ws:
+                now = time.perf_counter()
+                self.received += len(raw)
+                if raw.startswith('{"type":"frame"'):
+                    t = _frame_time(raw)
+                    if t is None or not self.columns:
+                        msg = orjson.loads(raw)
+                        self.columns = self.columns or len(msg.get("columns") or ())
+                        t = msg.get("t")
+                    if t is not None:
+                        self.wall.append(now)
+                        self.sim_t.append(t)
+                    continue
+                kind = _message_type(raw)
+                self.counts[kind] = self.counts.get(kind, 0) + 1
+                if kind == "error":
+                    msg = orjson.loads(raw)
+                    self.errors.append(f"{msg.get('field')}: {msg.get('message')}")
+
+    @property
+    def last_t(self) -> float:
+        return self.sim_t[-1] if self.sim_t else 0.0
+
+    def _span(self, t0: float, t1: float) -> tuple[int, int]:
+        w = np.frombuffer(self.wall, dtype=float)
+        return int(np.searchsorted(w, t0, "left")), int(np.searchsorted(w, t1, "right"))
+
+    def gaps(self, t0: float, t1: float) -> np.ndarray:
+        i, j = self._span(t0, t1)
+        return np.diff(np.frombuffer(self.wall, dtype=float)[i:j])
+
+    def rate(self, t0: float, t1: float) -> float:
+        i, j = self._span(t0, t1)
+        if j - i < 2 or self.wall[j - 1] == self.wall[i]:
+            return 0.0
+        return (self.sim_t[j - 1] - self.sim_t[i]) / (self.wall[j - 1] - self.wall[i])
+
+    def t_at(self, when: float) -> float:
+        """Simulated time of the last frame received by ``when``."""
+        i = int(np.searchsorted(np.frombuffer(self.wall, dtype=float), when, "right"))
+        return self.sim_t[i - 1] if i else 0.0
+
+
+def _frame_time(raw: str) -> float | None:
+    i = raw.rfind('"t":')
+    j = raw.find(",", i)
+    if i < 0 or j < 0:
+        return None
+    try:
+        return float(raw[i + 4 : j])
+    except ValueError:
+        return None
+
+
+def _message_type(raw: str) -> str:
+    # Every message the server writes starts with its type: {"type":"...".
+    if raw.startswith('{"type":"'):
+        end = raw.find('"', 9)
+        if end > 0:
+            return raw[9:end]
+    return str(orjson.loads(raw).get("type"))
+
+
+async def _open_all(clients: Sequence[_Client], setup: Sequence[dict]) -> None:
+    for i in range(0, len(clients), 25):  # in batches: a connect storm is not the point
+        await asyncio.gather(*(c.open(setup) for c in clients[i : i + 25]))
+
+
+def history_bytes(clients: Sequence[_LightClient], when: float | None = None) -> int:
+    """Bytes the clients' sessions have recorded: rows (100 a simulated second, and the first
+    at t = 0) x columns x 8."""
+    total = 0
+    for c in clients:
+        t = c.last_t if when is None else c.t_at(when)
+        total += (int(round(t * RECORD_RATE)) + 1) * (c.columns or 0) * CELL_BYTES
+    return total
+
+
+def _load() -> list[float]:
+    try:
+        return [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        return []
+
+
+@dataclass(frozen=True)
+class SoakResult:
+    """``sessions`` at real time for ``seconds``: the server's memory and the frames' pace.
+
+    ``rss_*`` are bytes of the server process (the analysis worker's are ``children_*``);
+    ``history_*`` the bytes the sessions had recorded at the start and at the end. ``growth``
+    is what the server grew beyond what was recorded in between, a fraction of ``rss_start``.
+    Gaps are wall-clock intervals between consecutive frames of one client, over all clients.
+    """
+
+    sessions: int
+    seconds: float
+    rss_start: int
+    rss_end: int
+    rss_peak: int
+    children_start: int
+    children_end: int
+    history_start: int
+    history_end: int
+    growth: float
+    gap_max_ms: float
+    gap_p99_ms: float
+    p10: float
+    median: float
+    frames: int
+    errors: int
+    server_cpu: float | None  # server CPU seconds per wall second
+    client_cpu: float  # the same for this process (all the clients)
+    samples: list[tuple[float, int, int]]  # (seconds from the start, RSS, history bytes)
+    load_before: list[float]
+    load_after: list[float]
+
+    @property
+    def excess(self) -> int:
+        """Bytes the server grew by beyond what its sessions recorded in the window."""
+        return (self.rss_end - self.rss_start) - (self.history_end - self.history_start)
+
+    @property
+    def ok(self) -> bool:
+        return self.growth < 0.05 and self.gap_max_ms <= 250.0
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self) | {"ok": self.ok, "excess_bytes": self.excess,
+                               "growth_percent": self.growth * 100}
+
+
+async def _soak(server: Server, cfg: BenchConfig,
+                progress: Callable[[str], None]) -> SoakResult:
+    n = cfg.soak_sessions
+    load_before = _load()
+    clients = [_LightClient(server.url) for _ in range(n)]
+    try:
+        await _open_all(clients, SOAK_SETUP)
+        await asyncio.sleep(cfg.soak_warmup)  # compiles, caches and the allocator settle
+        t0, c0, p0 = time.perf_counter(), server.cpu(), time.process_time()
+        rss0, kids0, hist0 = server.rss() or 0, children_rss(server.pid), history_bytes(clients)
+        samples = [(0.0, rss0, hist0)]
+        end = t0 + cfg.soak_minutes * 60
+        while (now := time.perf_counter()) < end:
+            await asyncio.sleep(min(cfg.soak_sample, end - now))
+            samples.append((time.perf_counter() - t0, server.rss() or 0,
+                            history_bytes(clients)))
+            if len(samples) % 12 == 0:
+                s = samples[-1]
+                progress(f"  {s[0]:5.0f} s: RSS {s[1] / 2**20:.0f} MB, "
+                         f"history {s[2] / 2**20:.0f} MB")
+        t1, c1, p1 = time.perf_counter(), server.cpu(), time.process_time()
+        rss1, kids1 = server.rss() or 0, children_rss(server.pid)
+        hist1 = history_bytes(clients, t1)
+        samples.append((t1 - t0, rss1, hist1))
+        p10, p99, gmax = _figures(clients, t0, t1)
+        rates = [c.rate(t0, t1) for c in clients]
+        frames = sum(j - i for i, j in (c._span(t0, t1) for c in clients))
+        errors = sum(len(c.errors) for c in clients)
+    finally:
+        await asyncio.gather(*(c.close() for c in clients))
+    # Recording is what a session is allowed to grow by (the user guide's figure); the rest is
+    # what the issue asks to keep under 5 % of the start.
+    growth = ((rss1 - rss0) - (hist1 - hist0)) / rss0 if rss0 else float("nan")
+    return SoakResult(n, t1 - t0, rss0, rss1, max(s[1] for s in samples), kids0, kids1,
+                      hist0, hist1, growth, gmax, p99, p10, float(np.median(rates)), frames,
+                      errors, None if c0 is None or c1 is None else (c1 - c0) / (t1 - t0),
+                      (p1 - p0) / (t1 - t0), samples, load_before, _load())
+
+
+def soak(cfg: BenchConfig, progress: Callable[[str], None] = lambda s: None) -> SoakResult:
+    """Run ``cfg.soak_sessions`` sessions at real time for ``cfg.soak_minutes`` on a new server."""
+    with running_server() as server:
+        return asyncio.run(_soak(server, cfg, progress))
+
+
+def format_soak(res: SoakResult) -> str:
+    """The soak's figures, one a line."""
+    mb = 2**20
+    rows = [
+        ("sessions at real time, measured for", f"{res.sessions}, {res.seconds / 60:.1f} min "
+         f"(after the warm-up)"),
+        ("server RSS at start -> end (peak)", f"{res.rss_start / mb:.0f} -> {res.rss_end / mb:.0f}"
+         f" MB ({res.rss_peak / mb:.0f} MB)"),
+        ("history recorded at start -> end", f"{res.history_start / mb:.0f} -> "
+         f"{res.history_end / mb:.0f} MB (rows x columns x 8 bytes)"),
+        ("growth beyond the history", f"{res.excess / mb:+.1f} MB = {res.growth * 100:+.2f} % "
+         "of the start  (target < 5 %)"),
+        ("frame interval max / p99", f"{res.gap_max_ms:.0f} / {res.gap_p99_ms:.0f} ms  "
+         "(target: none over 250 ms)"),
+        ("real-time factor p10 / median", f"{res.p10:.3f} / {res.median:.3f}"),
+        ("analysis worker RSS start -> end", f"{res.children_start / mb:.0f} -> "
+         f"{res.children_end / mb:.0f} MB"),
+        ("CPU server / clients", ("-" if res.server_cpu is None else f"{res.server_cpu:.2f}")
+         + f" / {res.client_cpu:.2f} s per s"),
+        ("frames, errors", f"{res.frames}, {res.errors}"),
+        ("load average before -> after", f"{res.load_before} -> {res.load_after}"),
+        ("verdict", "ok" if res.ok else "over target"),
+    ]
+    w = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k.ljust(w)}  {v}" for k, v in rows)
+
+
+# ---- abuse: victims at real time while one abuser misbehaves (in a process of its own)
+@dataclass(frozen=True)
+class AbuseScenario:
+    """The victims' figures while ``name`` ran (``"quiet"``: nobody abusing).
+
+    ``p10`` is the 10th-percentile real-time rate of the victims, ``gap_*_ms`` the wall-clock
+    intervals between their frames; ``rss_*`` the server's resident bytes before the scenario
+    and its peak during it; ``abuser`` what the abuser counted (requests, answers, refusals).
+    """
+
+    name: str
+    p10: float
+    gap_p99_ms: float
+    gap_max_ms: float
+    window: float
+    rss_before: int
+    rss_peak: int
+    errors: int
+    abuser: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.p10 >= THRESHOLD and self.gap_max_ms <= 250.0
+
+
+@dataclass(frozen=True)
+class AbuseResult:
+    victims: int
+    scenarios: list[AbuseScenario]
+    load_before: list[float]
+    load_after: list[float]
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"victims": self.victims, "load_before": self.load_before,
+                "load_after": self.load_after,
+                "scenarios": {s.name: asdict(s) | {"ok": s.ok} for s in self.scenarios}}
+
+
+ABUSES: dict[str, str] = {
+    "flood": "50 history requests a second over the whole record",
+    "slow_reader": "a raw socket that asks for history and never reads",
+    "churn": "opens and closes connections as fast as it can",
+    "fast": "six sessions at 'as fast as possible'",
+}
+
+
+async def _prefill(c: _LightClient, seconds: float, until: float = 1800.0) -> None:
+    """Run ``c`` as fast as possible for a while, so that its record is long (a class's
+    record after half an hour, up to 180,000 rows), then back at real time."""
+    await c.ws.send(json.dumps({"type": "set_speed", "factor": 0}))
+    end = time.perf_counter() + seconds
+    while c.last_t < until and time.perf_counter() < end:
+        await asyncio.sleep(0.1)
+    await c.ws.send(json.dumps({"type": "set_speed", "factor": 1}))
+
+
+async def _flood(url: str, cfg: BenchConfig, ready: Callable[[], None]) -> dict[str, Any]:
+    c = _LightClient(url)
+    await c.open(SOAK_SETUP)
+    try:
+        await _prefill(c, cfg.abuse_prefill)
+        rows = int(c.last_t * RECORD_RATE) + 1
+        ready()
+        sent, end = 0, time.perf_counter() + cfg.abuse_window
+        while time.perf_counter() < end:
+            await c.ws.send(json.dumps({"type": "history", "t0": 0.0, "t1": c.last_t + 1.0,
+                                        "max_points": PAGE_MAX_POINTS}))
+            sent += 1
+            await asyncio.sleep(0.02)
+        await asyncio.sleep(0.5)  # the answers on their way
+        return {"rows": rows, "requests": sent, "answers": c.counts.get("history", 0),
+                "answer_mb": round(c.received / 2**20, 1), "errors": len(c.errors)}
+    finally:
+        await c.close()
+
+
+def _ws_frame(text: str) -> bytes:
+    """One masked websocket text frame, as a client must send it (RFC 6455)."""
+    data = text.encode()
+    mask = os.urandom(4)
+    n = len(data)
+    head = bytes([0x81]) + (bytes([0x80 | n]) if n < 126 else
+                            bytes([0x80 | 126]) + n.to_bytes(2, "big"))
+    masked = bytes(b ^ mask[i % 4] for i, b in enumerate(data))
+    return head + mask + masked
+
+
+async def _slow_reader(url: str, cfg: BenchConfig, ready: Callable[[], None]
+                       ) -> dict[str, Any]:
+    # A bare socket: a websocket library reads (and buffers) what arrives whether or not it is
+    # asked, which would move the pile-up into this process instead of the server.
+    host, port = url.split("//", 1)[1].split("/", 1)[0].rsplit(":", 1)
+    sock = socket.socket()
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    sock.connect((host, int(port)))
+    sock.setblocking(False)
+    reader, writer = await asyncio.open_connection(sock=sock)
+    try:
+        key = base64.b64encode(os.urandom(16)).decode()
+        writer.write((f"GET /ws HTTP/1.1\r\nHost: {host}:{port}\r\nUpgrade: websocket\r\n"
+                      "Connection: Upgrade\r\nSec-WebSocket-Version: 13\r\n"
+                      f"Sec-WebSocket-Key: {key}\r\n\r\n").encode())
+        head = await asyncio.wait_for(reader.readuntil(b"\r\n\r\n"), 10)
+        if b" 101 " not in head.split(b"\r\n", 1)[0]:
+            raise RuntimeError(f"the slow reader was refused: {head[:80]!r}")
+        for m in ({"type": "hello", "session": None}, *SOAK_SETUP,
+                  {"type": "set_speed", "factor": 0}):
+            writer.write(_ws_frame(json.dumps(m)))
+        await asyncio.sleep(cfg.abuse_prefill)  # a long record; nothing is read, ever
+        writer.write(_ws_frame(json.dumps({"type": "set_speed", "factor": 1})))
+        ready()
+        sent, written, end = 0, 0, time.perf_counter() + cfg.abuse_window
+        req = _ws_frame(json.dumps({"type": "history", "t0": 0.0, "t1": 1e9,
+                                    "max_points": 20000}))
+        while time.perf_counter() < end:
+            writer.write(req)
+            sent += 1
+            # The server stops reading a connection whose answers are not taken: then this
+            # socket's buffers fill and the writes wait, which is the point.
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(writer.drain(), max(end - time.perf_counter(), 0.01))
+                written += 1
+            await asyncio.sleep(0.05)
+        return {"requests": sent, "requests_written": written,
+                "unsent_bytes": writer.transport.get_write_buffer_size()}
+    finally:
+        writer.transport.abort()
+
+
+async def _churn(url: str, cfg: BenchConfig, ready: Callable[[], None]) -> dict[str, Any]:
+    from websockets.asyncio.client import connect
+
+    counts = {"welcome": 0, "refused": 0, "failed": 0}
+    retry: list[float] = []
+    hello = json.dumps({"type": "hello", "session": None})
+
+    async def one() -> None:
+        try:
+            async with asyncio.timeout(10):
+                async with connect(url, max_size=2**24, open_timeout=10) as ws:
+                    await ws.send(hello)
+                    msg = orjson.loads(await ws.recv())
+                    if msg.get("type") == "welcome":
+                        counts["welcome"] += 1
+                    else:
+                        counts["refused"] += 1
+                        if msg.get("retry_after") is not None:
+                            retry.append(float(msg["retry_after"]))
+        except Exception:  # noqa: BLE001  (a refused or reset connection is counted, not fatal)
+            counts["failed"] += 1
+
+    ready()
+    t0 = time.perf_counter()
+    sem = asyncio.Semaphore(20)
+
+    async def bounded() -> None:
+        async with sem:
+            await one()
+
+    await asyncio.gather(*(bounded() for _ in range(cfg.churn_connections)))
+    spent = time.perf_counter() - t0
+    # A new student now: admitted at once, or told when to retry, and admitted then.
+    admitted, tries, t1 = None, 0, time.perf_counter()
+    while admitted is None and time.perf_counter() - t1 < 90 and tries < 30:
+        tries += 1
+        wait = 1.0
+        try:
+            async with connect(url, max_size=2**24, open_timeout=10) as ws:
+                await ws.send(hello)
+                msg = orjson.loads(await ws.recv())
+                if msg.get("type") == "welcome":
+                    admitted = time.perf_counter() - t1
+                else:
+                    wait = float(msg.get("retry_after") or 1.0)
+        except Exception:  # noqa: BLE001
+            pass
+        if admitted is None:
+            await asyncio.sleep(min(wait, 10.0))
+    # What the churn left behind (sessions in their grace period, their analyses) is measured
+    # for the whole window, however fast the churn itself went.
+    await asyncio.sleep(max(t0 + cfg.abuse_window - time.perf_counter(), 0.0))
+    return counts | {"connections": cfg.churn_connections, "seconds": round(spent, 2),
+                     "retry_after_max": max(retry, default=None),
+                     "newcomer_admitted_after_s": None if admitted is None else
+                     round(admitted, 2), "newcomer_tries": tries}
+
+
+async def _fast(url: str, cfg: BenchConfig, ready: Callable[[], None]) -> dict[str, Any]:
+    cs = [_LightClient(url) for _ in range(6)]
+    await _open_all(cs, SOAK_SETUP)
+    try:
+        for c in cs:
+            await c.ws.send(json.dumps({"type": "set_speed", "factor": 0}))
+        await asyncio.sleep(0.5)
+        ready()
+        t0 = time.perf_counter()
+        await asyncio.sleep(cfg.abuse_window)
+        t1 = time.perf_counter()
+        return {"rates": [round(c.rate(t0, t1), 1) for c in cs]}
+    finally:
+        await asyncio.gather(*(c.close() for c in cs))
+
+
+_ABUSERS: dict[str, Callable[..., Any]] = {
+    "flood": _flood, "slow_reader": _slow_reader, "churn": _churn, "fast": _fast}
+
+
+def _abuser_main(url: str, name: str, cfg: BenchConfig, conn: Any) -> None:
+    """Entry point of the abuser's process: its own interpreter and event loop, so that its
+    work does not delay the victims' clients in theirs."""
+    try:
+        stats = asyncio.run(_ABUSERS[name](url, cfg, lambda: conn.send("ready")))
+        conn.send(stats)
+    except Exception as exc:  # noqa: BLE001  (said to the parent, which reports it)
+        conn.send({"error": f"{type(exc).__name__}: {exc}"})
+    finally:
+        conn.close()
+
+
+def _recv(conn: Any, timeout: float) -> Any:
+    if not conn.poll(timeout):
+        raise TimeoutError(f"the abuser said nothing in {timeout:g} s")
+    return conn.recv()
+
+
+async def _watch_rss(server: Server, peak: list[int], stop: asyncio.Event) -> None:
+    while not stop.is_set():
+        peak[0] = max(peak[0], server.rss() or 0)
+        with contextlib.suppress(TimeoutError):
+            await asyncio.wait_for(stop.wait(), 0.25)
+
+
+async def _scenario(server: Server, victims: Sequence[_LightClient], name: str,
+                    cfg: BenchConfig) -> AbuseScenario:
+    rss0 = server.rss() or 0
+    peak, stop = [rss0], asyncio.Event()
+    watch = asyncio.create_task(_watch_rss(server, peak, stop))
+    errors0 = sum(len(c.errors) for c in victims)
+    loop = asyncio.get_running_loop()
+    stats: dict[str, Any] = {}
+    try:
+        if name == "quiet":
+            t0 = time.perf_counter()
+            await asyncio.sleep(cfg.abuse_window)
+        else:
+            ctx = multiprocessing.get_context("spawn")
+            mine, theirs = ctx.Pipe()
+            proc = ctx.Process(target=_abuser_main, args=(server.url, name, cfg, theirs),
+                               daemon=True)
+            proc.start()
+            try:
+                first = await loop.run_in_executor(None, _recv, mine,
+                                                   60 + cfg.abuse_prefill)
+                t0 = time.perf_counter()
+                stats = first if isinstance(first, dict) else await loop.run_in_executor(
+                    None, _recv, mine, cfg.abuse_window + 150)
+            finally:
+                proc.join(10)
+                if proc.is_alive():
+                    proc.kill()
+                    proc.join()
+                mine.close()
+        t1 = time.perf_counter()
+    finally:
+        stop.set()
+        await watch
+    p10, p99, gmax = _figures(victims, t0, t1)
+    return AbuseScenario(name, p10, p99, gmax, t1 - t0, rss0, peak[0],
+                         sum(len(c.errors) for c in victims) - errors0, stats)
+
+
+async def _abuse(server: Server, cfg: BenchConfig,
+                 progress: Callable[[str], None]) -> AbuseResult:
+    load_before = _load()
+    victims = [_LightClient(server.url) for _ in range(cfg.abuse_victims)]
+    out = []
+    try:
+        await _open_all(victims, SOAK_SETUP)
+        await asyncio.sleep(cfg.warmup)
+        for name in ("quiet", *ABUSES):
+            progress(f"  {name} ...")
+            sc = await _scenario(server, victims, name, cfg)
+            out.append(sc)
+            progress(f"  {name}: p10 {sc.p10:.3f}, gaps p99 {sc.gap_p99_ms:.0f} ms, max "
+                     f"{sc.gap_max_ms:.0f} ms; {sc.abuser}")
+            await asyncio.sleep(cfg.abuse_settle)  # the next starts from a quiet server
+    finally:
+        await asyncio.gather(*(c.close() for c in victims))
+    return AbuseResult(len(victims), out, load_before, _load())
+
+
+def abuse(cfg: BenchConfig, progress: Callable[[str], None] = lambda s: None) -> AbuseResult:
+    """The victims' real time and frame gaps, quiet and then under each of `ABUSES`, on a new
+    server with the default limits (`DEFAULT_LIMITS`)."""
+    with running_server(DEFAULT_LIMITS) as server:
+        return asyncio.run(_abuse(server, cfg, progress))
+
+
+def format_abuse(res: AbuseResult) -> str:
+    """The abuse table: one row a scenario, the quiet baseline first."""
+    lines = [f"{res.victims} victims at real time; one abuser at a time",
+             "scenario      p10 RT  gap p99  gap max  server RSS before/peak  abuser",
+             "              factor     (ms)     (ms)                    (MB)"]
+    for s in res.scenarios:
+        ab = ", ".join(f"{k} {v}" for k, v in s.abuser.items())
+        lines.append(f"{s.name:12s}  {s.p10:6.3f}  {s.gap_p99_ms:7.0f}  {s.gap_max_ms:7.0f}  "
+                     f"{s.rss_before / 2**20:10.0f} / {s.rss_peak / 2**20:5.0f}       {ab}"
+                     + ("" if s.ok else "   (below target)"))
+    lines.append(f"load average before -> after: {res.load_before} -> {res.load_after}")
+    return "\n".join(lines)
 
 
 # ---------------------------------------------------------------------------- all of it

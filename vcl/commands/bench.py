@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+from collections.abc import Callable
+from typing import Any
 
 __all__ = ["add_parser", "run"]
 
@@ -24,6 +27,38 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="skip the benchmarks that start a server")
     p.add_argument("--ladder", metavar="N,N,...", default=None,
                    help="numbers of concurrent clients to try (default 25,50,100,150,...)")
+    m = p.add_argument_group(
+        "memory and fair shares",
+        "Either mode runs on its own (not with the figures above), on a new server.")
+    m.add_argument("--soak", action="store_true",
+                   help="sessions at real time for minutes: the server's memory growth beyond "
+                   "the recorded history, frame gaps, real-time factor")
+    m.add_argument("--soak-sessions", type=_positive(int), default=None, metavar="N",
+                   help="sessions of the soak (default 100)")
+    m.add_argument("--soak-minutes", type=_positive(float), default=None, metavar="M",
+                   help="minutes the soak is measured, after its warm-up (default 10)")
+    m.add_argument("--abuse", action="store_true",
+                   help="victims' real-time factor and frame gaps while one abuser floods "
+                   "history requests, reads nothing, churns connections or runs six sessions "
+                   "as fast as possible")
+    m.add_argument("--abuse-victims", type=_positive(int), default=None, metavar="N",
+                   help="sessions at real time during the abuse (default 50)")
+    m.add_argument("--abuse-seconds", type=_positive(float), default=None, metavar="S",
+                   help="seconds each abuse scenario is measured (default 10)")
+    m.add_argument("--churn-connections", type=_positive(int), default=None, metavar="N",
+                   help="connections the churn scenario opens and closes (default 1000)")
+
+
+def _positive(kind: type) -> Callable[[str], Any]:
+    def parse(text: str) -> Any:
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, not {text!r}") from None
+        if not value > 0:
+            raise argparse.ArgumentTypeError(f"must be positive, not {text}")
+        return value
+    return parse
 
 
 def run(args: argparse.Namespace) -> int:
@@ -46,9 +81,37 @@ def run(args: argparse.Namespace) -> int:
     def progress(text: str) -> None:
         print(text, file=sys.stderr, flush=True)
 
+    if args.soak or args.abuse:
+        return _modes(args, cfg, progress)
     rep = run_all(cfg, server=not args.no_server, progress=progress)
     if args.json:
         print(json.dumps(rep.as_dict(), indent=2))
     else:
         print(format_report(rep, cfg))
+    return 0
+
+
+def _modes(args: argparse.Namespace, cfg: Any, progress: Callable[[str], None]) -> int:
+    from dataclasses import replace
+
+    from ..bench import abuse, format_abuse, format_soak, soak
+
+    given = {"soak_sessions": args.soak_sessions, "soak_minutes": args.soak_minutes,
+             "abuse_victims": args.abuse_victims, "abuse_window": args.abuse_seconds,
+             "churn_connections": args.churn_connections}
+    cfg = replace(cfg, **{k: v for k, v in given.items() if v is not None})
+    out: dict[str, Any] = {}
+    text = []
+    if args.soak:
+        progress(f"soak: {cfg.soak_sessions} sessions for {cfg.soak_minutes:g} min ...")
+        res = soak(cfg, progress)
+        out["soak"] = res.as_dict()
+        text.append(format_soak(res))
+    if args.abuse:
+        progress(f"abuse: {cfg.abuse_victims} victims, {cfg.abuse_window:g} s a scenario ...")
+        ab = abuse(cfg, progress)
+        out["abuse"] = ab.as_dict()
+        text.append(format_abuse(ab))
+    out["machine"] = {"cpus": os.cpu_count(), "python": sys.version.split()[0]}
+    print(json.dumps(out, indent=2) if args.json else "\n\n".join(text))
     return 0
