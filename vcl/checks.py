@@ -127,6 +127,12 @@ class _ProbePlant(Plant):
     def f(self, t, x, u, d, p):
         return [u[j] - x[j] for j in range(self.n)]
 
+    def linear_model(self, p):
+        import control
+
+        n = self.n
+        return control.ss(-np.eye(n), np.eye(n), np.eye(n), np.zeros((n, n)))
+
 
 def check_controller(cls: type[Controller]) -> None:
     """Raise `ContractError` unless ``cls`` is a usable controller.
