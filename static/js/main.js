@@ -10,6 +10,7 @@ import { SimulationTab } from "./simulation.js";
 import { Status } from "./status.js";
 import { initTabs } from "./tabs.js";
 import { showDocs } from "./docs.js";
+import { initDock } from "./dock.js";
 import { byName, loopColumns } from "./util.js";
 
 const status = new Status();
@@ -50,6 +51,7 @@ app.animation = new Animation(document.getElementById("animation-root"), (pv, v)
 app.controls = new Controls(app);
 app.sim = new SimulationTab(app);
 const shownDocs = {};
+initDock();
 initTabs(document.querySelector('[role="tablist"]'), (id) => {
   if (id === "simulation") app.chart.dirty = true; // plotly cannot size a hidden chart
 });
