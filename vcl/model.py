@@ -59,6 +59,9 @@ class Parameter:
         Suggest a logarithmic slider.
     shown_when
         Show the parameter only when other parameters have given values (see the field).
+    choices
+        For an "int" parameter, the name of each value from ``min`` to ``max`` (PI²'s scheme:
+        ``("1: Kc + Ki1/s + Ki2/s²", ...)``); the page shows a menu instead of a number box.
     """
 
     name: str
@@ -74,6 +77,8 @@ class Parameter:
     #: Show this parameter only when each named parameter has one of the given values, e.g.
     #: ``(("scheme", (1.0,)),)`` for a gain that only scheme 1 uses. Empty: always shown.
     shown_when: tuple[tuple[str, tuple[float, ...]], ...] = ()
+    #: Names of the values of an "int" parameter, from ``min`` up (the page shows a menu).
+    choices: tuple[str, ...] = ()
 
     def check(self, value: float) -> float:
         """Return ``value`` coerced to this parameter's kind, or raise `ParameterError`."""
@@ -112,6 +117,7 @@ class Parameter:
             "kind": self.kind,
             "log": self.log,
             "shown_when": {name: list(values) for name, values in self.shown_when},
+            "choices": list(self.choices),
         }
 
 
