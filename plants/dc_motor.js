@@ -48,7 +48,9 @@ export default function create(root, ctx) {
 
   // -- armature wire (MV) -------------------------------------------------------------------------
   add(el, "path", { d: "M128 104 H190", class: "wire", stroke: C.V });
-  const vText = add(el, "text", { x: 159, y: 90, class: "wire-label", "text-anchor": "middle", fill: C.V, text: "V" });
+  // The value above the wire and its name below, both between the MV port and the motor.
+  const vText = add(el, "text", { x: 159, y: 97, class: "wire-label", "text-anchor": "middle", fill: C.V, text: "" });
+  add(el, "text", { x: 159, y: 123, class: "wire-label", "text-anchor": "middle", fill: C.V, text: vars.V?.label ?? "V" });
 
   // -- motor: stator cylinder, rotor disc with spokes, shaft ---------------------------------
   const motor = add(el, "g", { class: "dcm-motor" });
@@ -105,6 +107,8 @@ export default function create(root, ctx) {
   // -- set-point needle (white), on the PV indicator in Auto --------------------------------
   const sp = add(el, "g", { class: "sp" });
   const spLine = add(sp, "line", { class: "sp-needle" });
+  // A transparent disc around the knob: a touch target of at least 24 px on a phone.
+  const spHit = add(sp, "circle", { r: 18, class: "sp-hit", fill: "transparent", "data-touch-target": "true" });
   const spKnob = add(sp, "circle", { r: 8, class: "sp-knob" });
   const spLabel = add(el, "text", { id: "dcm-sp-label", class: "sp-label", "text-anchor": "end", text: "Set point" });
   const spValue = add(el, "text", { class: "sp-value", "text-anchor": "end", text: "" });
@@ -189,6 +193,8 @@ export default function create(root, ctx) {
     spLine.setAttribute("y2", y);
     spKnob.setAttribute("cx", x);
     spKnob.setAttribute("cy", y);
+    spHit.setAttribute("cx", x);
+    spHit.setAttribute("cy", y);
     spLabel.setAttribute("x", c.cx - 6);
     spLabel.setAttribute("y", c.cy + c.r + 56);
     spValue.setAttribute("x", c.cx - 6);
@@ -210,7 +216,7 @@ export default function create(root, ctx) {
       ctlMode.setAttribute("class", `box-mode ${auto ? "auto" : "manual"}`);
       ctlTitle.textContent = (state.controller ?? "controller").toUpperCase();
       ctlMV.textContent = auto ? `PV = ${vars[pv]?.label ?? pv}` : "bias + generator";
-      vText.textContent = `V = ${fmt(vals.V ?? 0, 3)} V`;
+      vText.textContent = `${fmt(vals.V ?? 0, 3)} ${vars.V?.unit ?? "V"}`;
 
       // rotor: three spokes and a marker turn with theta (the disc is seen in perspective)
       for (let k = 0; k < 3; k++) {

@@ -173,8 +173,21 @@ export class Controls {
     const range = `${fmt(p.min)} … ${fmt(p.max)}${p.unit ? " " + p.unit : ""}`;
     const title = `${p.description || p.label} (${range})${p.live ? "" : "; rebuilds the module"}`;
     const entry = { param: p, target, error, key: `${target}.${p.name}` };
+    // What the symbol is, in words, beside it (not only in a hover title): "J" + "rotor inertia".
+    const desc = p.description && p.kind !== "bool"
+      ? el("span", { class: "param-desc", id: id + "-desc", text: p.description }) : null;
+    const described = [desc?.id, error.id].filter(Boolean).join(" ");
     let field;
-    if (p.kind === "bool") {
+    if (p.kind === "int" && p.choices?.length && p.choices.length === p.max - p.min + 1) {
+      // A named choice (PI²'s scheme): option k is the value min + k.
+      const input = el("select", {
+        id, title, "aria-describedby": described,
+        onchange: (ev) => this.sendParam(target, p, Number(ev.target.value)),
+      }, ...p.choices.map((name, k) => el("option", { value: String(p.min + k), text: name })));
+      entry.input = input;
+      entry.choice = true;
+      field = el("div", { class: "field param choice", dataset: { param: p.name } }, label, input, desc, error);
+    } else if (p.kind === "bool") {
       const input = el("input", {
         type: "checkbox", role: "switch", id, title, "aria-describedby": error.id,
         onchange: (ev) => this.sendParam(target, p, ev.target.checked ? 1 : 0),
@@ -185,7 +198,7 @@ export class Controls {
     } else {
       const input = el("input", {
         type: "number", id, step: p.kind === "int" ? 1 : "any", min: p.min, max: p.max,
-        title, inputmode: "decimal", "aria-describedby": error.id,
+        title, inputmode: "decimal", "aria-describedby": described,
         onchange: (ev) => {
           const problem = numberProblem(ev.target, p);
           if (problem) {
@@ -216,6 +229,7 @@ export class Controls {
         entry.slider = slider;
         parts.push(slider);
       }
+      if (desc) parts.push(desc);
       field = el("div", { class: "field param" + (entry.slider ? " has-slider" : ""),
         dataset: { param: p.name } }, ...parts, error);
     }
@@ -303,9 +317,10 @@ export class Controls {
         const spLabel = multi ? `Set point ${pv?.label ?? loop.pv}` : "Set point";
         children.push(el("div", { class: "field setpoint-field" },
           el("label", { for: spId, text: spLabel }),
-          this.numberBox(spId, spLabel, { dataset: { pv: loop.pv } },
+          this.numberBox(spId, spLabel, { dataset: { pv: loop.pv }, "aria-describedby": `${spId}-note` },
             (v) => this.app.setSetpoint(loop.pv, v)),
-          el("span", { class: "unit", text: pv?.unit ?? "" })));
+          el("span", { class: "unit", text: pv?.unit ?? "" }),
+          el("span", { class: "hint setpoint-note", id: `${spId}-note` })));
       }
       rows.push(el("fieldset", { class: "loop", style: `--mv:${mv.color}` },
         el("legend", { text: multi ? `Loop ${mv.label}` : "MV to PV pairing" }), ...children));
@@ -354,6 +369,7 @@ export class Controls {
       const v = values?.[name];
       if (v === undefined) continue;
       if (entry.param.kind === "bool") entry.input.checked = v >= 0.5;
+      else if (entry.choice) entry.input.value = String(v);
       else if (entry.input !== active) entry.input.value = fmt(v, 6);
       // The control shows the value in force again (the refused one is gone): so goes its error.
       if (entry.input !== active && entry.field.classList.contains("invalid")) this.clearError(entry);
@@ -398,6 +414,11 @@ export class Controls {
       const input = document.getElementById(`bias-${mv}`);
       if (input && input !== active) input.value = fmt(b, 6);
       if (input) input.disabled = !!lockNote(locks, "bias");
+    }
+    for (const note of document.querySelectorAll(".setpoint-note")) {
+      // The set point acts only in Auto: in Manual the loop is open and it waits.
+      note.textContent = auto ? "" : "inactive in Manual (open loop): it takes effect in Auto";
+      note.closest(".field").classList.toggle("inactive", !auto);
     }
     for (const loop of loopColumns(state.pairing)) {
       const input = document.getElementById(`sp-${loop.pv}`);

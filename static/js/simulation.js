@@ -38,10 +38,29 @@ export class SimulationTab {
     $("lookback").addEventListener("input", (ev) => this.setLookback(Number(ev.target.value)));
     this.range = { min: 0, max: 10 }; // the last accepted t min / t max
 
-    $("gen-target").addEventListener("change", () => this.showSignal(this.state, true));
-    for (const id of ["gen-kind", ...GEN_FIELDS.map((f) => `gen-${f}`)]) {
-      $(id).addEventListener("change", () => this.sendSignal());
+    $("gen-target").addEventListener("change", () => {
+      this.setPending(false);
+      this.showSignal(this.state, true);
+    });
+    // A whole signal at a time: number fields wait for Enter or Apply signal (no intermediate
+    // shapes reach the plant); a new kind alone applies at once when nothing else is pending.
+    this.pending = false;
+    this.startTouched = false;
+    for (const f of GEN_FIELDS) {
+      const box = $(`gen-${f}`);
+      box.addEventListener("input", () => {
+        if (f === "start") this.startTouched = true;
+        this.setPending(true);
+      });
+      box.addEventListener("keydown", (ev) => {
+        if (ev.key === "Enter") this.sendSignal();
+      });
     }
+    $("gen-kind").addEventListener("change", () => {
+      if (this.pending) this.markGenerator(this.generatorProblems());
+      else this.sendSignal();
+    });
+    $("gen-apply").addEventListener("click", () => this.sendSignal());
     // The chart's readout, cursor, y limits and image downloads.
     const chart = app.chart;
     chart.readout = $("chart-readout");
@@ -64,6 +83,7 @@ export class SimulationTab {
     $("gen-start-now").addEventListener("click", () => {
       // A signal is a function of absolute time: Start = now begins the shape at this instant.
       $("gen-start").value = String(Number(this.t.toFixed(3)));
+      this.startTouched = true;
       this.sendSignal();
     });
   }
@@ -301,9 +321,16 @@ export class SimulationTab {
     this.showSignal(state);
   }
 
+  /** Edits not applied yet: say so beside Apply signal (and keep them through state messages). */
+  setPending(on) {
+    this.pending = on;
+    $("gen-pending").textContent = on ? "not applied yet: press Enter or Apply signal" : "";
+  }
+
   showSignal(state, retarget = false) {
     const sig = state?.signals?.[$("gen-target").value];
     if (!sig) return;
+    if (this.pending && !retarget) return; // the student's unapplied edits stay
     const active = document.activeElement;
     // A field the user left invalid keeps their text (and its message) until they fix it.
     if ($("gen-kind") !== active) $("gen-kind").value = sig.kind;
@@ -353,6 +380,15 @@ export class SimulationTab {
     this.app.status.clear("generator");
     const signal = { kind: $("gen-kind").value };
     for (const f of GEN_FIELDS) signal[f] = Number($(`gen-${f}`).value);
+    const old = this.state?.signals?.[$("gen-target").value];
+    const reshaped = !old || ["kind", "amplitude", "period", "duty"].some((k) => old[k] !== signal[k]);
+    if (signal.kind !== "constant" && reshaped && !this.startTouched) {
+      // A shape typed at t = 90 s starts at 90 s, not at 0 s (a ramp would jump to 90 × slope).
+      signal.start = Number(this.t.toFixed(3));
+      $("gen-start").value = String(signal.start);
+    }
+    this.startTouched = false;
+    this.setPending(false);
     this.app.send({ type: "set_signal", target: $("gen-target").value, signal });
   }
 
