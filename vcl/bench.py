@@ -728,6 +728,73 @@ def _load() -> list[float]:
         return []
 
 
+STALL_S = 0.25  # a frame interval longer than this is a stall (the issue's bound)
+
+
+def stalls(clients: Sequence[_LightClient], t0: float, t1: float, lag: LoopLag | None = None,
+           top: int = 5) -> tuple[int, list[dict[str, float]]]:
+    """Frame intervals over `STALL_S` in [t0, t1]: their number, and the ``top`` longest
+    episodes (overlapping intervals of any clients merged).
+
+    An episode that most clients saw at once is the server or the host pausing; one client
+    alone is that session. ``client_lag_ms``, from ``lag``, is how late this process's own
+    event loop was then: a late client loop makes a stall of its own.
+    """
+    events = []
+    for k, c in enumerate(clients):
+        i, j = c._span(t0, t1)
+        w = np.frombuffer(c.wall, dtype=float)[i:j]
+        for m in np.flatnonzero(np.diff(w) > STALL_S):
+            events.append((float(w[m]), float(w[m + 1]), k))
+    events.sort()
+    merged: list[list[Any]] = []
+    for a, b, k in events:
+        if merged and a <= merged[-1][1]:
+            last = merged[-1]
+            last[1] = max(last[1], b)
+            last[2].add(k)
+            last[3] = max(last[3], b - a)
+        else:
+            merged.append([a, b, {k}, b - a])
+    merged.sort(key=lambda e: -e[3])
+    return len(events), [
+        {"at_s": round(a - t0, 2), "clients": len(ks), "longest_ms": round(g * 1e3, 1),
+         "client_lag_ms": None if lag is None else round(lag.worst(a, b) * 1e3, 1)}
+        for a, b, ks, g in merged[:top]]
+
+
+class LoopLag:
+    """How late this process's event loop wakes up: a task that sleeps 20 ms at a time and
+    keeps the times it overslept by more than 20 ms more."""
+
+    def __init__(self) -> None:
+        self.late: list[tuple[float, float]] = []  # (wall clock, seconds late)
+        self.worst_s = 0.0
+        self._task: asyncio.Task | None = None
+
+    def start(self) -> None:
+        self._task = asyncio.create_task(self._run())
+
+    async def _run(self) -> None:
+        while True:
+            t = time.perf_counter()
+            await asyncio.sleep(0.02)
+            late = time.perf_counter() - t - 0.02
+            self.worst_s = max(self.worst_s, late)
+            if late > 0.02:
+                self.late.append((time.perf_counter(), late))
+
+    def worst(self, a: float, b: float) -> float:
+        """Seconds late at worst between a and b (a wake-up after b may cover them)."""
+        return max((x for w, x in self.late if a <= w <= b + 1.0), default=0.0)
+
+    async def stop(self) -> None:
+        if self._task is not None:
+            self._task.cancel()
+            with contextlib.suppress(BaseException):
+                await self._task
+
+
 @dataclass(frozen=True)
 class SoakResult:
     """``sessions`` at real time for ``seconds``: the server's memory and the frames' pace.
@@ -759,6 +826,9 @@ class SoakResult:
     samples: list[tuple[float, int, int]]  # (seconds from the start, RSS, history bytes)
     load_before: list[float]
     load_after: list[float]
+    gaps_over_250ms: int = 0
+    stalls: list[dict[str, float]] = field(default_factory=list)  # see `stalls`
+    client_lag_max_ms: float = 0.0  # the load clients' own event loop, at its latest
 
     @property
     def excess(self) -> int:
@@ -779,8 +849,10 @@ async def _soak(server: Server, cfg: BenchConfig,
     n = cfg.soak_sessions
     load_before = _load()
     clients = [_LightClient(server.url) for _ in range(n)]
+    lag = LoopLag()
     try:
         await _open_all(clients, SOAK_SETUP)
+        lag.start()
         await asyncio.sleep(cfg.soak_warmup)  # compiles, caches and the allocator settle
         t0, c0, p0 = time.perf_counter(), server.cpu(), time.process_time()
         rss0, kids0, hist0 = server.rss() or 0, children_rss(server.pid), history_bytes(clients)
@@ -802,7 +874,9 @@ async def _soak(server: Server, cfg: BenchConfig,
         rates = [c.rate(t0, t1) for c in clients]
         frames = sum(j - i for i, j in (c._span(t0, t1) for c in clients))
         errors = sum(len(c.errors) for c in clients)
+        over, worst = stalls(clients, t0, t1, lag)
     finally:
+        await lag.stop()
         await asyncio.gather(*(c.close() for c in clients))
     # Recording is what a session is allowed to grow by (the user guide's figure); the rest is
     # what the issue asks to keep under 5 % of the start.
@@ -810,7 +884,8 @@ async def _soak(server: Server, cfg: BenchConfig,
     return SoakResult(n, t1 - t0, rss0, rss1, max(s[1] for s in samples), kids0, kids1,
                       hist0, hist1, growth, gmax, p99, p10, float(np.median(rates)), frames,
                       errors, None if c0 is None or c1 is None else (c1 - c0) / (t1 - t0),
-                      (p1 - p0) / (t1 - t0), samples, load_before, _load())
+                      (p1 - p0) / (t1 - t0), samples, load_before, _load(), over, worst,
+                      lag.worst_s * 1e3)
 
 
 def soak(cfg: BenchConfig, progress: Callable[[str], None] = lambda s: None) -> SoakResult:
@@ -825,19 +900,23 @@ def format_soak(res: SoakResult) -> str:
     rows = [
         ("sessions at real time, measured for", f"{res.sessions}, {res.seconds / 60:.1f} min "
          f"(after the warm-up)"),
-        ("server RSS at start -> end (peak)", f"{res.rss_start / mb:.0f} -> {res.rss_end / mb:.0f}"
-         f" MB ({res.rss_peak / mb:.0f} MB)"),
-        ("history recorded at start -> end", f"{res.history_start / mb:.0f} -> "
-         f"{res.history_end / mb:.0f} MB (rows x columns x 8 bytes)"),
-        ("growth beyond the history", f"{res.excess / mb:+.1f} MB = {res.growth * 100:+.2f} % "
+        ("server RSS at start -> end (peak)", f"{res.rss_start / mb:.1f} -> "
+         f"{res.rss_end / mb:.1f} MiB ({res.rss_peak / mb:.1f} MiB)"),
+        ("history recorded at start -> end", f"{res.history_start / mb:.1f} -> "
+         f"{res.history_end / mb:.1f} MiB (rows x columns x 8 bytes)"),
+        ("growth beyond the history", f"{res.excess / mb:+.1f} MiB = {res.growth * 100:+.2f} % "
          "of the start  (target < 5 %)"),
         ("frame interval max / p99", f"{res.gap_max_ms:.0f} / {res.gap_p99_ms:.0f} ms  "
          "(target: none over 250 ms)"),
         ("real-time factor p10 / median", f"{res.p10:.3f} / {res.median:.3f}"),
         ("analysis worker RSS start -> end", f"{res.children_start / mb:.0f} -> "
-         f"{res.children_end / mb:.0f} MB"),
+         f"{res.children_end / mb:.0f} MiB"),
         ("CPU server / clients", ("-" if res.server_cpu is None else f"{res.server_cpu:.2f}")
          + f" / {res.client_cpu:.2f} s per s"),
+        ("frame intervals over 250 ms", f"{res.gaps_over_250ms}; longest episodes: "
+         + ("none" if not res.stalls else "; ".join(
+             f"{e['longest_ms']:.0f} ms at {e['at_s']:.0f} s, {e['clients']} clients "
+             f"(client loop {e['client_lag_ms']:.0f} ms late)" for e in res.stalls[:3]))),
         ("frames, errors", f"{res.frames}, {res.errors}"),
         ("load average before -> after", f"{res.load_before} -> {res.load_after}"),
         ("verdict", "ok" if res.ok else "over target"),
@@ -865,6 +944,8 @@ class AbuseScenario:
     rss_peak: int
     errors: int
     abuser: dict[str, Any] = field(default_factory=dict)
+    gaps_over_250ms: int = 0
+    stalls: list[dict[str, float]] = field(default_factory=list)  # see `stalls`
 
     @property
     def ok(self) -> bool:
@@ -877,10 +958,11 @@ class AbuseResult:
     scenarios: list[AbuseScenario]
     load_before: list[float]
     load_after: list[float]
+    client_lag_max_ms: float = 0.0  # the victims' own event loop, at its latest
 
     def as_dict(self) -> dict[str, Any]:
         return {"victims": self.victims, "load_before": self.load_before,
-                "load_after": self.load_after,
+                "load_after": self.load_after, "client_lag_max_ms": self.client_lag_max_ms,
                 "scenarios": {s.name: asdict(s) | {"ok": s.ok} for s in self.scenarios}}
 
 
@@ -1079,7 +1161,7 @@ async def _watch_rss(server: Server, peak: list[int], stop: asyncio.Event) -> No
 
 
 async def _scenario(server: Server, victims: Sequence[_LightClient], name: str,
-                    cfg: BenchConfig) -> AbuseScenario:
+                    cfg: BenchConfig, lag: LoopLag | None = None) -> AbuseScenario:
     rss0 = server.rss() or 0
     peak, stop = [rss0], asyncio.Event()
     watch = asyncio.create_task(_watch_rss(server, peak, stop))
@@ -1113,8 +1195,9 @@ async def _scenario(server: Server, victims: Sequence[_LightClient], name: str,
         stop.set()
         await watch
     p10, p99, gmax = _figures(victims, t0, t1)
+    over, worst = stalls(victims, t0, t1, lag, top=3)
     return AbuseScenario(name, p10, p99, gmax, t1 - t0, rss0, peak[0],
-                         sum(len(c.errors) for c in victims) - errors0, stats)
+                         sum(len(c.errors) for c in victims) - errors0, stats, over, worst)
 
 
 async def _abuse(server: Server, cfg: BenchConfig,
@@ -1122,19 +1205,22 @@ async def _abuse(server: Server, cfg: BenchConfig,
     load_before = _load()
     victims = [_LightClient(server.url) for _ in range(cfg.abuse_victims)]
     out = []
+    lag = LoopLag()
     try:
         await _open_all(victims, SOAK_SETUP)
+        lag.start()
         await asyncio.sleep(cfg.warmup)
         for name in ("quiet", *ABUSES):
             progress(f"  {name} ...")
-            sc = await _scenario(server, victims, name, cfg)
+            sc = await _scenario(server, victims, name, cfg, lag)
             out.append(sc)
             progress(f"  {name}: p10 {sc.p10:.3f}, gaps p99 {sc.gap_p99_ms:.0f} ms, max "
                      f"{sc.gap_max_ms:.0f} ms; {sc.abuser}")
             await asyncio.sleep(cfg.abuse_settle)  # the next starts from a quiet server
     finally:
+        await lag.stop()
         await asyncio.gather(*(c.close() for c in victims))
-    return AbuseResult(len(victims), out, load_before, _load())
+    return AbuseResult(len(victims), out, load_before, _load(), lag.worst_s * 1e3)
 
 
 def abuse(cfg: BenchConfig, progress: Callable[[str], None] = lambda s: None) -> AbuseResult:
@@ -1147,13 +1233,15 @@ def abuse(cfg: BenchConfig, progress: Callable[[str], None] = lambda s: None) ->
 def format_abuse(res: AbuseResult) -> str:
     """The abuse table: one row a scenario, the quiet baseline first."""
     lines = [f"{res.victims} victims at real time; one abuser at a time",
-             "scenario      p10 RT  gap p99  gap max  server RSS before/peak  abuser",
-             "              factor     (ms)     (ms)                    (MB)"]
+             "scenario      p10 RT  gap p99  gap max  gaps   server RSS before/peak  abuser",
+             "              factor     (ms)     (ms)  >250ms                  (MiB)"]
     for s in res.scenarios:
         ab = ", ".join(f"{k} {v}" for k, v in s.abuser.items())
         lines.append(f"{s.name:12s}  {s.p10:6.3f}  {s.gap_p99_ms:7.0f}  {s.gap_max_ms:7.0f}  "
-                     f"{s.rss_before / 2**20:10.0f} / {s.rss_peak / 2**20:5.0f}       {ab}"
+                     f"{s.gaps_over_250ms:6d}  {s.rss_before / 2**20:10.0f} / "
+                     f"{s.rss_peak / 2**20:5.0f}       {ab}"
                      + ("" if s.ok else "   (below target)"))
+    lines.append(f"victims' own event loop late by {res.client_lag_max_ms:.0f} ms at worst")
     lines.append(f"load average before -> after: {res.load_before} -> {res.load_after}")
     return "\n".join(lines)
 
