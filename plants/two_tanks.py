@@ -133,7 +133,8 @@ export default function create(root, ctx) {
     // value, and shown beside the label.
     const spText = add(el, "text", { x: t.x + W + 4, y: 0, "font-size": 11 });
     const spLabel = add(spText, "tspan", { id: `tt-sp-label-${k}`, text: "" });
-    const spValue = add(spText, "tspan", { text: "" });
+    // The value on a second line: one line ran over the next tank's wall (100 units apart).
+    const spValue = add(spText, "tspan", { x: t.x + W + 4, dy: "1.15em", text: "" });
     const sp = add(el, "rect", { x: t.x - 6, width: W + 12, height: 6, fill: "#fff",
       stroke: "#111", "stroke-width": 1.5, cursor: "ns-resize" });
     const o = {
@@ -195,7 +196,7 @@ export default function create(root, ctx) {
           p.sp.setAttribute("y", y - 3);
           p.spText.setAttribute("y", y + 4);
           p.spLabel.textContent = `Set point ${vars[p.t.name]?.label ?? ""}`;
-          p.spValue.textContent = ` = ${fmt(r, 3)}`;
+          p.spValue.textContent = `= ${fmt(r, 3)}`;
           p.handle.refresh();
         }
       });

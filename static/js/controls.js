@@ -298,7 +298,11 @@ export class Controls {
       const pvSelect = el("select", {
         id: pvId, dataset: { mv: mv.name },
         onchange: () => this.sendPairing(plant),
-      }, ...allowed.map((pv) => el("option", { value: pv, text: `${vars[pv]?.label ?? pv} (${pv})` })));
+      }, ...allowed.map((pv) => {
+        // "ω (omega)" says which variable; "y (y)" says nothing twice.
+        const label = vars[pv]?.label ?? pv;
+        return el("option", { value: pv, text: label === pv ? label : `${label} (${pv})` });
+      }));
       const biasHint = el("span", { class: "hint bias-hint", id: `${biasId}-hint`, dataset: { mv: mv.name } });
       const bias = this.numberBox(biasId, biasLabel,
         { dataset: { mv: mv.name }, "aria-describedby": biasHint.id },

@@ -45,6 +45,23 @@ def parse_locks(items: list[str]) -> dict[str, str]:
     return out
 
 
+def _locks(model: type, values: dict[str, str]) -> object:
+    """Validate ``--lock`` items; an unknown key is named as a --lock with the valid keys."""
+    from pydantic import ValidationError
+
+    unknown = [k for k in values if k not in model.model_fields]
+    if unknown:
+        raise CommandError(f"--lock {unknown[0]}={values[unknown[0]]}: unknown lock "
+                           f"{unknown[0]!r}; valid keys: {', '.join(model.model_fields)}")
+    try:
+        return model.model_validate(values)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        key = ".".join(str(p) for p in err["loc"])
+        item = f"{key}={values.get(key, '')}"
+        raise CommandError(f"--lock {item}: {err['msg']} ({LOCK_HELP})") from None
+
+
 def _check_port_free(host: str, port: int) -> None:
     # uvicorn reports a busy port with a traceback-like log; say it in one line first.
     if port == 0:
@@ -82,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
         if args.plugins:
             fields["plugins"] = list(args.plugins)
         if args.lock:
-            fields["locks"] = Locks.model_validate(parse_locks(args.lock))
+            fields["locks"] = _locks(Locks, parse_locks(args.lock))
         if args.grace_period is not None:
             fields["grace_period"] = args.grace_period
         settings = Settings(**fields)

@@ -22,8 +22,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--K", type=float, required=True, help="plant gain")
     p.add_argument("--tau", type=float, required=True, help="time constant in s")
     p.add_argument("--theta", type=float, required=True, help="dead time in s (> 0)")
-    p.add_argument("--scheme", type=int, choices=(1, 2, 3), default=3,
-                   help="PI² scheme of (3-1)-(3-3) (default 3)")
+    p.add_argument("--scheme", type=int, choices=(1, 2, 3, 4), default=3,
+                   help="PI² scheme of (3-1)-(3-3) (default 3), or 4: Belanger-Luyben, tuned by "
+                   "its own rule as the page's Tune from FOPDT does (the optimiser covers 1-3)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -34,6 +35,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         if args.tau <= 0:
             raise ValueError("tau: must be positive")
+        if args.scheme == 4:
+            return _belanger_luyben(args)
         start = correlation(args.scheme, args.K, args.tau, args.theta)
         best = optimise(args.scheme, args.K, args.tau, args.theta, start=start)
     except ValueError as exc:
@@ -65,4 +68,31 @@ def run(args: argparse.Namespace) -> int:
     ci = f"{corr_itae:>14.6g}" if corr_itae < 1e19 else f"{'penalised':>14}"
     print(f"{'ITAE':14}{best.itae:>14.6g}{ci}")
     print(f"{best.nfev} simulations in {best.seconds:.2f} s")
+    return 0
+
+
+def _belanger_luyben(args: argparse.Namespace) -> int:
+    """Scheme 4: the Belanger-Luyben rule (no ITAE optimum: the optimiser tunes schemes 1-3)."""
+    from ..tuning.correlations import belanger_luyben
+
+    rule = belanger_luyben(args.K, args.tau, args.theta)
+    params = {"scheme": 4, **rule}
+    if args.json:
+        print(json.dumps({
+            "controller": "pi2",
+            "plant": {"K": args.K, "tau": args.tau, "theta": args.theta},
+            "ratio": args.theta / args.tau,
+            "params": params,
+            "itae": None,
+            "correlation": {"params": params, "itae": None},
+            "nfev": 0,
+            "seconds": 0.0,
+            "note": "Belanger-Luyben rule; the ITAE optimiser tunes schemes 1, 2 and 3",
+        }))
+        return 0
+    print(f"PI² scheme 4 (Belanger-Luyben) for K = {args.K:g}, tau = {args.tau:g} s, "
+          f"theta = {args.theta:g} s (theta/tau = {args.theta / args.tau:.4g})")
+    print("from the Belanger-Luyben rule (the ITAE optimiser tunes schemes 1, 2 and 3):")
+    for name, value in rule.items():
+        print(f"{name:14}{value:>14.6g}")
     return 0
