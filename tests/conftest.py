@@ -34,6 +34,8 @@ from typing import Any
 import pytest
 from websockets.sync.client import connect
 
+from vcl.messages import parse_outbound
+
 ROOT = Path(__file__).resolve().parent.parent
 _URL = re.compile(r"VCL is running at (http://\S+)")
 
@@ -130,6 +132,8 @@ class LabClient:
 
     def recv(self, timeout: float = 5.0) -> dict[str, Any]:
         msg = strict_loads(self.ws.recv(timeout=timeout))
+        # Every message the server sends is one of the typed outbound messages.
+        parse_outbound(msg)
         self.messages.append(msg)
         return msg
 

@@ -239,6 +239,10 @@ def fuzz_client():
         client.wait("frame")
         client.collect(1.0)
         client.request({"type": "stop"})
+        # The analyses the setup asked for come from another process (the first one waits for
+        # it to start): let them arrive before the fuzzing counts replies.
+        client.wait("analysis", timeout=60)
+        client.collect(1.5)
         before = _snapshot(client)
         assert before[0]["rows"], "no history recorded to guard"
         yield client, before

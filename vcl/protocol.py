@@ -255,4 +255,7 @@ def _default(obj: Any) -> Any:
     # json_safe, which keeps the NaN-to-null rule.
     if isinstance(obj, np.ndarray | np.generic):
         return json_safe(obj)
+    if isinstance(obj, BaseModel):  # an outbound message (vcl.messages), maybe nested
+        extra = obj.__pydantic_extra__
+        return {**obj.__dict__, **extra} if extra else obj.__dict__
     raise TypeError(f"{type(obj).__name__} is not JSON serialisable")

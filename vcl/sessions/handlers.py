@@ -12,6 +12,7 @@ import asyncio
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
+from .. import messages as msgs
 from .. import protocol as pm
 from ..controller import ControlStructure
 from ..engine import ConfigError, Simulation
@@ -40,7 +41,7 @@ async def handle(session: Session, msg: Any) -> None:
         case pm.Hello():
             raise ConfigError("type", "hello is only accepted as the first message")
         case pm.Ping():
-            session.send({"type": "pong", "t": session.sim.t})
+            session.send(msgs.Pong(t=session.sim.t))
         case pm.Run() | pm.Stop():
             session.set_running(isinstance(msg, pm.Run))
             session.send_state()

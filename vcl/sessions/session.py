@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .. import messages as msgs
 from ..engine import ConfigError, Simulation
 from ..export import column_info
 from ..model import ParameterError
@@ -124,8 +125,8 @@ class Session:
         closed with ``kick``: one session, one page.
         """
         if self._send is not None and self._send != send:
-            self.send({"type": "notice", "reason": "replaced", "message": "this session was "
-                       "opened in another tab or window; this one is disconnected"})
+            self.send(msgs.Notice(reason="replaced", message="this session was "
+                       "opened in another tab or window; this one is disconnected"))
             if self._kick is not None:
                 self._kick()
         self._send, self._queued, self._kick = send, queued, kick
@@ -142,19 +143,19 @@ class Session:
     def connected(self) -> bool:
         return self._send is not None
 
-    def send(self, msg: dict[str, Any]) -> None:
+    def send(self, msg: msgs.BaseModel) -> None:
+        """Send an outbound message (a `vcl.messages` model)."""
         if self._send is not None:
             self._send(dumps(msg), False)
 
     def error(self, field: str, message: str, request: str | None = None, **extra: Any) -> None:
-        self.send({"type": "error", "field": field, "message": message, "request": request,
-                   **extra})
+        self.send(msgs.Error(field=field, message=message, request=request, **extra))
 
     # ------------------------------------------------------------------ state
     def locks(self) -> dict[str, object]:
         return self.manager.settings.locks.active()
 
-    def state(self) -> dict[str, Any]:
+    def state(self) -> msgs.State:
         """The whole configuration as the page needs it (the "state" message)."""
         sim = self.sim
         d = sim.describe()
@@ -163,7 +164,6 @@ class Session:
         except Exception as exc:  # noqa: BLE001
             notes = [f"{sim.controller.name}: notes() failed ({exc})"]
         d.update(
-            type="state",
             session=self.id,
             plant_title=sim.plant.title,
             controller_title=sim.controller.title,
@@ -189,13 +189,13 @@ class Session:
             preparing=self.preparing,
             overruns={"count": sim.overruns[0], "worst": sim.overruns[1]},
         )
-        return d
+        return msgs.State(**d)
 
     def send_state(self) -> None:
         self.send(self.state())
 
     def history_message(self, reason: str, t0: float | None = None, t1: float | None = None,
-                        max_points: int | None = None) -> dict[str, Any]:
+                        max_points: int | None = None) -> msgs.History:
         """A window of the history (``t0`` None: the last `RESUME_ROWS` rows, whole).
 
         Costs what it returns, not what is recorded (`vcl.history.History.window`); reads a
@@ -208,8 +208,8 @@ class Session:
             cols, data = h.window(start, float("inf"), RESUME_ROWS)
         else:
             cols, data = h.window(t0, t1 if t1 is not None else sim.t, max_points or 2000)
-        return {"type": "history", "reason": reason, "columns": cols, "rows": data,
-                "t0": t0, "t1": t1, "t": sim.t, "epoch": self.epoch}
+        return msgs.History(reason=reason, columns=cols, rows=data, t0=t0, t1=t1, t=sim.t,
+                            epoch=self.epoch)
 
     # ------------------------------------------------------------------ the pacing task
     def start(self) -> None:
@@ -239,7 +239,7 @@ class Session:
         self.running = False
         self.stopped_reason = reason
         self.error("simulation", message, None)
-        self.send({"type": "stopped", "reason": reason, "message": message, "t": self.sim.t})
+        self.send(msgs.Stopped(reason=reason, message=message, t=self.sim.t))
         self.send_state()
 
     def send_frame(self, rows: np.ndarray) -> None:
@@ -247,8 +247,10 @@ class Session:
             return
         if self._queued() > MAX_QUEUED_FRAMES:
             return  # the client cannot keep up; the samples stay in the history
-        msg = {"type": "frame", "columns": self.sim.history.columns, "rows": rows,
-               "t": self.sim.t, "running": self.running, "epoch": self.epoch}
+        # Unvalidated on the hot path: the fields come from the engine (the tests' client
+        # validates every frame it receives).
+        msg = msgs.Frame.model_construct(columns=self.sim.history.columns, rows=rows,
+                                         t=self.sim.t, running=self.running, epoch=self.epoch)
         self._send(dumps(msg), True)
 
     # ------------------------------------------------------------------ inbound messages
@@ -288,7 +290,7 @@ class Session:
             pv = a.pv if a.pv in snap.structure.cvs else None
             result = await self.manager.workers.analyse(snap, pv)
             if not self.closed:
-                self.send({**dict(result), "type": "analysis", "epoch": self.epoch})
+                self.send(msgs.Analysis(**{**dict(result), "epoch": self.epoch}))
         except Exception as exc:
             log.warning("session %s: analysis failed: %r", self.tag, exc)
             self.error("analysis", f"the analysis failed: {exc}", "analyse")
@@ -318,8 +320,7 @@ class Session:
             if now - last[0] < PROGRESS_INTERVAL and fraction < 1.0:
                 return
             last[0] = now
-            msg = {"type": "action_progress", "name": name, "fraction": float(fraction),
-                   "text": str(text)}
+            msg = msgs.ActionProgress(name=name, fraction=float(fraction), text=str(text))
             loop.call_soon_threadsafe(self.send, msg)
 
         try:
@@ -346,7 +347,6 @@ class Session:
                 note = f"the result was not applied: {exc}"
         elif params:
             note = "the controller was changed meanwhile: the result was not applied"
-        self.send({"type": "action_result", "name": name, "message": result.message,
-                   "params": params, "details": result.details, "applied": applied,
-                   "note": note})
+        self.send(msgs.ActionResult(name=name, message=result.message, params=params,
+                                    details=result.details, applied=applied, note=note))
         self.changed()

@@ -21,6 +21,7 @@ import orjson
 from fastapi import APIRouter, WebSocket
 from starlette.websockets import WebSocketState
 
+from .. import messages as msgs
 from ..protocol import Hello, ProtocolError, parse_inbound
 from ..sessions import HANDLED_ERRORS, Session, SessionLimit, SessionManager, describe_error, dumps
 from ..settings import Settings
@@ -105,11 +106,12 @@ class Connection:
         """Wait until the queue is under its byte limit (or the writer has stopped)."""
         await self._room.wait()
 
-    def send(self, msg: dict) -> None:
+    def send(self, msg: msgs.BaseModel) -> None:
+        """Queue an outbound message (a `vcl.messages` model)."""
         self.put(dumps(msg))
 
     def error(self, field: str, message: str, request: str | None) -> None:
-        self.send({"type": "error", "field": field, "message": message, "request": request})
+        self.send(msgs.Error(field=field, message=message, request=request))
 
     async def writer(self) -> None:
         try:
@@ -215,16 +217,16 @@ async def _handshake(conn: Connection, manager: SessionManager, catalog: dict) -
         try:
             session = manager.create()
         except SessionLimit as exc:
-            conn.send({"type": "error", "field": "session", "message": str(exc),
-                       "request": "hello", "retry_after": round(manager.retry_after(), 1)})
+            conn.send(msgs.Error(field="session", message=str(exc), request="hello",
+                                 retry_after=round(manager.retry_after(), 1)))
             conn.close_code = TRY_AGAIN_LATER
             return None
         if msg.session:
-            conn.send({"type": "notice", "message": "the previous session has expired; a new "
-                       "one was started"})
+            conn.send(msgs.Notice(message="the previous session has expired; a new one was "
+                                  "started"))
     session.attach(conn.put, conn.queued_frames, conn.kick)
-    conn.send({"type": "welcome", "session": session.id, "resumed": resumed,
-               "catalog": catalog, "state": session.state()})
+    conn.send(msgs.Welcome(session=session.id, resumed=resumed, catalog=catalog,
+                           state=session.state()))
     if resumed:
         session.send(session.history_message("resume"))
     session.request_analysis(delay=0.0)

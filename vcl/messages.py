@@ -1,0 +1,180 @@
+"""Outbound websocket messages (server to page), typed like the inbound ones (`vcl.protocol`).
+
+Every message a session or a connection sends is one of these models; `vcl.protocol.dumps`
+writes it as JSON (NaN and Infinity as null). docs/protocol.md documents each one, and
+tests/test_protocol_docs.py checks that the document and these models name the same messages
+and fields; the tests' websocket client validates every message it receives against `Outbound`.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
+
+__all__ = [
+    "Outbound", "OUTBOUND", "Welcome", "State", "Frame", "History", "Analysis", "Stopped",
+    "ActionProgress", "ActionResult", "Notice", "Pong", "Error", "Structure", "Overruns",
+    "parse_outbound", "BaseModel",
+]
+
+
+class _Out(BaseModel):
+    model_config = ConfigDict(extra="forbid", arbitrary_types_allowed=True)
+
+
+class Structure(_Out):
+    mvs: list[str]
+    cvs: list[str]
+
+
+class Overruns(_Out):
+    count: int
+    worst: float
+
+
+class State(_Out):
+    """The whole configuration, sent after every change (and inside `Welcome`)."""
+
+    type: Literal["state"] = "state"
+    session: str
+    plant: str
+    controller: str
+    plant_title: str
+    controller_title: str
+    plant_params: dict[str, float]
+    controller_params: dict[str, float]
+    mode: Literal["manual", "auto"]
+    loop: Literal["open", "closed"]
+    pairing: list[list[str]]
+    structure: Structure
+    bias: dict[str, float]
+    signals: dict[str, dict[str, Any]]
+    solver: str
+    dt: float
+    t: float
+    running: bool
+    speed: float
+    columns: list[dict[str, Any]]
+    transfer_functions: list[dict[str, Any]] | None
+    locks: dict[str, Any]
+    rows: int
+    epoch: int
+    period: float
+    record_dt: float
+    action: str | None
+    stopped_reason: str | None
+    dead_time: float
+    controller_notes: list[str]
+    plant_info: dict[str, Any]
+    controller_info: dict[str, Any]
+    preparing: str | None
+    overruns: Overruns
+
+
+class Welcome(_Out):
+    type: Literal["welcome"] = "welcome"
+    session: str
+    resumed: bool
+    catalog: dict[str, Any]
+    state: State
+
+
+class Frame(_Out):
+    """Rows recorded in one tick. Built with ``model_construct`` on the hot path (20 a second
+    per session, from the engine's own arrays), validated by the tests' client."""
+
+    type: Literal["frame"] = "frame"
+    columns: list[str]
+    rows: Any  # (k, columns) numbers, null where a column is empty (r and e in Manual)
+    t: float
+    running: bool
+    epoch: int
+
+
+class History(_Out):
+    type: Literal["history"] = "history"
+    reason: Literal["request", "resume"]
+    columns: list[str]
+    rows: Any
+    t0: float | None
+    t1: float | None
+    t: float
+    epoch: int
+
+
+class Analysis(_Out):
+    """The Analysis and Controller tabs' data; the fields beyond these are those of
+    `vcl.analysis.analyse`, documented there."""
+
+    model_config = ConfigDict(extra="allow")
+    type: Literal["analysis"] = "analysis"
+    epoch: int
+    banner: str
+    closed: bool
+    controller: dict[str, Any]
+    elapsed_ms: float
+
+
+class Stopped(_Out):
+    type: Literal["stopped"] = "stopped"
+    reason: str
+    message: str
+    t: float
+
+
+class ActionProgress(_Out):
+    type: Literal["action_progress"] = "action_progress"
+    name: str
+    fraction: float
+    text: str
+
+
+class ActionResult(_Out):
+    type: Literal["action_result"] = "action_result"
+    name: str
+    message: str
+    params: dict[str, float]
+    details: dict[str, Any]
+    applied: bool
+    note: str
+
+
+class Notice(_Out):
+    type: Literal["notice"] = "notice"
+    message: str
+    reason: str | None = None  # "replaced": the session was opened in another tab
+
+
+class Pong(_Out):
+    type: Literal["pong"] = "pong"
+    t: float
+
+
+class Error(_Out):
+    type: Literal["error"] = "error"
+    field: str
+    message: str
+    request: str | None = None
+    retry_after: float | None = None  # a full server: seconds until a slot may be free
+
+
+Outbound = Annotated[
+    Welcome | State | Frame | History | Analysis | Stopped | ActionProgress | ActionResult
+    | Notice | Pong | Error,
+    Field(discriminator="type"),
+]
+
+#: Message type -> model.
+OUTBOUND: dict[str, type[_Out]] = {
+    m.model_fields["type"].default: m
+    for m in (Welcome, State, Frame, History, Analysis, Stopped, ActionProgress, ActionResult,
+              Notice, Pong, Error)
+}
+
+_ADAPTER: TypeAdapter[Any] = TypeAdapter(Outbound)
+
+
+def parse_outbound(obj: dict[str, Any]) -> Any:
+    """Validate a received message (already decoded) against the outbound models."""
+    return _ADAPTER.validate_python(obj)
