@@ -21,7 +21,8 @@ followed by a short rise (Strejc's method identifies a plant by the $n$ of its s
 
 The number of tanks is a structural parameter: changing it rebuilds the plant (the page keeps
 running meanwhile), its variables follow it, and only the levels of the first and the last tank
-and of every tenth are recorded, so a cascade of 200 tanks keeps the record small.
+and of every tenth are recorded, so a cascade of 200 tanks keeps the record small. The mean
+level $\bar h$ of all the tanks (a derived output) is recorded too.
 """
 
 #: Record the levels of the first and last tank and of every tenth (a long cascade stays small).
@@ -40,6 +41,8 @@ class TankCascade(Plant):
     )
     doc = DOC
     inputs = (Variable("q", "q", "m³/s", "#d62728", "mv", (0.0, 2.0), "Inflow to tank 1"),)
+    derived = (Variable("h_mean", "h̄", "m", "#9467bd", "derived", (0.0, 2.0),
+                        "Mean level of all the tanks"),)
     time_scale = 20.0
 
     def build(self) -> None:
@@ -53,6 +56,10 @@ class TankCascade(Plant):
         last = self.states[-1]
         self.outputs = (replace(last, role="pv", description="Level of the last tank"),)
         self.pairings = {"q": (last.name,)}
+
+    def derive(self, t, x, u, d, p):
+        # The mean level: all the water in the cascade, whatever is recorded tank by tank.
+        return [sum(x[i] for i in range(len(self.states))) / len(self.states)]
 
     def f(self, t, x, u, d, p):
         n = len(self.states)

@@ -221,3 +221,22 @@ def test_a_history_window_is_the_filtered_record():
             want = want[:: -(-len(want) // most)]
         assert cols == ["t", "a", "b"]
         np.testing.assert_array_equal(got, want)
+
+
+def test_a_derived_output_is_recorded_as_the_closed_form_says():
+    """The tank cascade records the mean level of every tank (a derived output) though it
+    records only two of the four levels: against the closed-form step of n equal lags,
+    h_i = K (1 - e^{-t/tau} sum_{k<i} (t/tau)^k / k!)."""
+    import math
+
+    tau = 0.5
+    sim = Simulation(REG.plant("tank_cascade")({"n": 4, "tau": tau}), PID())
+    sim.set_bias("q", 1.0)
+    sim.advance(3000)
+    cols, data = sim.history.table()
+    assert cols == ["t", "h1", "h4", "q", "h_mean", "r", "e"]
+    t = data[:, 0]
+    levels = [1 - np.exp(-t / tau) * sum((t / tau) ** k / math.factorial(k) for k in range(i))
+              for i in range(1, 5)]
+    assert np.max(np.abs(data[:, cols.index("h_mean")] - np.mean(levels, axis=0))) < 1e-9
+    assert np.max(np.abs(data[:, cols.index("h4")] - levels[3])) < 1e-9

@@ -55,8 +55,9 @@ def check_plant(cls: type[Plant]) -> None:
     _check_common(cls)
     plant = cls()
     groups = {"states": plant.states, "inputs": plant.inputs, "outputs": plant.outputs,
-              "disturbances": plant.disturbances}
-    roles = {"states": "state", "inputs": "mv", "outputs": "pv", "disturbances": "disturbance"}
+              "disturbances": plant.disturbances, "derived": plant.derived}
+    roles = {"states": "state", "inputs": "mv", "outputs": "pv", "disturbances": "disturbance",
+             "derived": "derived"}
     for group, variables in groups.items():
         names = [v.name for v in variables]
         _require(len(set(names)) == len(names), f"duplicate names in {group}: {names}")
@@ -65,10 +66,19 @@ def check_plant(cls: type[Plant]) -> None:
             _require(bool(_NAME.match(v.name)), f"{group}: {v.name!r} is not an identifier")
             _require(bool(_COLOR.match(v.color)), f"{v.name}: colour {v.color!r} is not #rrggbb")
             _require(v.role == roles[group], f"{v.name}: role {v.role!r} in {group}")
+            _require(isinstance(v.recorded, bool) and isinstance(v.measured, bool)
+                     and isinstance(v.group, str), f"{v.name}: recorded and measured are "
+                     "True or False, group a text")
     _require(len(plant.states) > 0 and len(plant.inputs) > 0 and len(plant.outputs) > 0,
              "a plant needs at least one state, one input and one output")
+    _require(any(v.recorded for v in (*plant.states, *plant.outputs, *plant.derived)),
+             "nothing of the plant is recorded: mark a state, output or derived output recorded")
+    taken = {v.name for v in (*plant.states, *plant.inputs, *plant.outputs, *plant.disturbances)}
+    for v in plant.derived:
+        _require(v.name not in taken, f"derived output {v.name!r} has the name of a variable")
     reserved = {"t", "r", "e"}
-    for v in (*plant.states, *plant.inputs, *plant.outputs, *plant.disturbances):
+    for v in (*plant.states, *plant.inputs, *plant.outputs, *plant.disturbances,
+              *plant.derived):
         _require(v.name not in reserved and not re.match(r"^[re]_", v.name),
                  f"variable name {v.name!r} is reserved for time, set points and errors")
     out_names = {v.name for v in plant.outputs}
@@ -91,13 +101,17 @@ def check_plant(cls: type[Plant]) -> None:
              f"{len(plant.states)} states")
     _require(y.shape == (len(plant.outputs), 1), f"h returns {y.shape[0]} values for "
              f"{len(plant.outputs)} outputs")
-    fn = ca.Function("fh", [t, x, u, d, *p.values()], [dx, y])
+    g = plant.derive(t, x, u, d, p) if plant.derived else ca.SX(0, 1)
+    g = ca.vertcat(*g) if isinstance(g, list | tuple) else g
+    _require(g.shape[0] == len(plant.derived), f"derive returns {g.shape[0]} values for "
+             f"{len(plant.derived)} derived outputs")
+    fn = ca.Function("fh", [t, x, u, d, *p.values()], [dx, y, g])
     x0 = np.asarray(plant.x0(), dtype=float)
     _require(x0.shape == (len(plant.states),), "x0 has the wrong length")
     vals = fn(0.0, x0, np.zeros(len(plant.inputs)), np.zeros(len(plant.disturbances)),
               *plant.param_vector())
     _require(all(np.all(np.isfinite(np.asarray(v))) for v in vals),
-             "f or h is not finite at x0 with the default parameters")
+             "f, h or derive is not finite at x0 with the default parameters")
     same = {s.name for s in plant.states} & out_names
     if same:
         ys = np.asarray(vals[1]).ravel()

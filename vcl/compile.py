@@ -17,7 +17,8 @@ Layout of one step's inputs:
 ``p``      [plant parameters; controller parameters]
 ``bias``   one per MV the controller drives
 
-and its outputs: the next ``z`` and, at the start of the step, ``[u (MVs); y (outputs)]``.
+and its outputs: the next ``z`` and, at the start of the step, ``[u (MVs); y (outputs); g
+(derived outputs)]``.
 """
 
 from __future__ import annotations
@@ -75,6 +76,12 @@ class Layout:
     ny: int
     nd: int
     delayed: bool
+    ng: int = 0  # derived outputs, recorded after the outputs
+
+    @property
+    def nrec(self) -> int:
+        """Values recorded at the start of each step: MVs, outputs, derived outputs."""
+        return self.nu + self.ny + self.ng
 
     @property
     def width(self) -> int:
@@ -143,7 +150,7 @@ class StepProgram:
         n = (grid.shape[1] - 1) // self.sub
         res = self._call(n, None, z0, t0, grid, p, bias)
         nz = self.layout.nx + self.layout.nxc
-        res = res.reshape(nz + self.layout.nu + self.layout.ny, n, order="F")
+        res = res.reshape(nz + self.layout.nrec, n, order="F")
         return res[:nz], res[nz:]
 
     def run_recorded(
@@ -156,7 +163,7 @@ class StepProgram:
         n = (grid.shape[1] - 1) // self.sub
         res = self._call(n, (first, every), z0, t0, grid, p, bias)
         lay = self.layout
-        nz, nr = lay.nx + lay.nxc, lay.nu + lay.ny
+        nz, nr = lay.nx + lay.nxc, lay.nrec
         k = len(range(first, n, every))
         z_end = res[:nz]
         z_rec = res[nz : nz + nz * k].reshape(nz, k, order="F")
@@ -324,7 +331,7 @@ def _build(
     )
     ncv, nmv = len(cv_idx), len(mv_idx)
     nxc = 0 if controller.sampled else controller.nx
-    lay = Layout(nx, nxc, ncv, nu, ny, nd, delayed)
+    lay = Layout(nx, nxc, ncv, nu, ny, nd, delayed, len(plant.derived))
     W = lay.width
 
     pp = plant.symbols()
@@ -362,7 +369,8 @@ def _build(
             # The controller's output is what is recorded as the MV; the plant sees it theta later.
             uplant = ud
         dx = _col(plant.f(ti, x, uplant, d, pp))
-        return ca.vertcat(dx, dxc), u, y
+        g = _col(plant.derive(ti, x, uplant, d, pp)) if lay.ng else ca.SX(0, 1)
+        return ca.vertcat(dx, dxc), u, ca.vertcat(y, g)
 
     def rhs(i: int, zi: ca.SX) -> ca.SX:
         return stage_signals(i, zi)[0]

@@ -164,7 +164,8 @@ class Wiring:
 def record_columns(plant: Plant, structure: ControlStructure) -> list[str]:
     """Recorded column names: t, the recorded plant variables once each, then r and e per CV."""
     names = ["t"]
-    for var in (*plant.states, *plant.inputs, *plant.outputs, *plant.disturbances):
+    for var in (*plant.states, *plant.inputs, *plant.outputs, *plant.derived,
+                *plant.disturbances):
         if var.recorded and var.name not in names:
             names.append(var.name)
     for r, e in loop_names(structure):
@@ -296,7 +297,8 @@ class Simulation:
         columns = record_columns(plant, st)
         rows: dict[str, int] = {"t": 0}
         row = 1
-        for group in (plant.states, plant.inputs, plant.outputs, plant.disturbances):
+        for group in (plant.states, plant.inputs, plant.outputs, plant.derived,
+                      plant.disturbances):
             for v in group:
                 rows.setdefault(v.name, row)
                 row += 1
@@ -394,7 +396,8 @@ class Simulation:
         S = self._stage_inputs(times, u_manual, delayed=False)
         _, rec = prog.step(self._z(), self.t, S.reshape(-1), self._params(), self._bias_vector())
         rec = np.asarray(rec).ravel()
-        return rec[: prog.layout.nu], rec[prog.layout.nu :]
+        lay = prog.layout
+        return rec[: lay.nu], rec[lay.nu : lay.nu + lay.ny]
 
     def _z(self) -> np.ndarray:
         return np.concatenate([self.x, self.xc])
@@ -578,7 +581,10 @@ class Simulation:
 
     def _rows(self, w: Wiring, t: np.ndarray, z: np.ndarray, u: np.ndarray, y: np.ndarray,
               S0: np.ndarray) -> np.ndarray:
-        """Recorded rows: every source stacked once, then the columns picked by one index."""
+        """Recorded rows: every source stacked once, then the columns picked by one index.
+
+        ``y`` holds the outputs and then the derived outputs, as the compiled step returns them.
+        """
         ncv, nu, nd = len(w.cv_idx), len(self.plant.inputs), len(self.plant.disturbances)
         r = S0[:, :ncv].T
         d = S0[:, ncv + nu : ncv + nu + nd].T

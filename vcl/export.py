@@ -30,7 +30,7 @@ def column_info(sim: Simulation, columns: list[str] | None = None) -> list[dict[
               "description": "Time"}
     }
     p = sim.plant
-    for var in (*p.states, *p.inputs, *p.outputs, *p.disturbances):
+    for var in (*p.states, *p.inputs, *p.outputs, *p.derived, *p.disturbances):
         if var.name not in by_name:
             by_name[var.name] = {"name": var.name, "label": var.label, "unit": var.unit,
                                  "color": var.color, "role": var.role,

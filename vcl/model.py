@@ -22,7 +22,7 @@ __all__ = [
     "require_ordered",
 ]
 
-Role = Literal["state", "mv", "pv", "disturbance"]
+Role = Literal["state", "mv", "pv", "disturbance", "derived"]
 
 
 class ParameterError(ValueError):

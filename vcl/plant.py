@@ -68,6 +68,9 @@ class Plant:
     outputs: tuple[Variable, ...] = ()
     disturbances: tuple[Variable, ...] = ()
     pairings: Mapping[str, tuple[str, ...]] = {}
+    #: Outputs computed from the state for the record and the chart only (a swarm's centroid,
+    #: spread and closest distance), given by `derive`; no controller sees them.
+    derived: tuple[Variable, ...] = ()
     #: True when a controller may read the plant state (`vcl.controller.Signals.x`), as an
     #: LQR or an MPC with full-state measurement would.
     measurable_state: ClassVar[bool] = False
@@ -104,6 +107,10 @@ class Plant:
         names = [s.name for s in self.states]
         return [x[names.index(o.name)] for o in self.outputs]
 
+    def derive(self, t: Sym, x: Sym, u: Sym, d: Sym, p: Mapping[str, Sym]) -> Sym:
+        """The derived outputs (one per `derived` variable), written like `h`."""
+        return []
+
     def x0(self) -> np.ndarray:
         """Initial state for the current parameters (zeros by default)."""
         return np.zeros(len(self.states))
@@ -134,6 +141,7 @@ class Plant:
             "inputs": [v.info() for v in plant.inputs],
             "outputs": [v.info() for v in plant.outputs],
             "disturbances": [v.info() for v in plant.disturbances],
+            "derived": [v.info() for v in plant.derived],
             "pairings": {k: list(v) for k, v in plant.pairings.items()},
             "has_animation": cls.animation is not None,
             "time_scale": float(cls.time_scale),

@@ -56,7 +56,7 @@ export function throttle(fn, ms) {
 /** The variables of a plant info by name (states, inputs, outputs, disturbances). */
 export function variables(plant) {
   const out = {};
-  for (const group of ["states", "inputs", "outputs", "disturbances"]) {
+  for (const group of ["states", "inputs", "outputs", "derived", "disturbances"]) {
     for (const v of plant?.[group] ?? []) if (!(v.name in out)) out[v.name] = v;
   }
   return out;
