@@ -20,13 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import json
-import os
-import re
-import subprocess
-import sys
-import tempfile
 import time
-import urllib.request
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -34,10 +28,10 @@ from typing import Any
 import pytest
 from websockets.sync.client import connect
 
+from vcl.launch import launch
 from vcl.messages import parse_outbound
 
 ROOT = Path(__file__).resolve().parent.parent
-_URL = re.compile(r"VCL is running at (http://\S+)")
 
 
 @contextlib.contextmanager
@@ -47,47 +41,11 @@ def start_server(
     env: dict[str, str] | None = None,
     timeout: float = 60.0,
 ) -> Iterator[str]:
-    """Run the real server in a subprocess until the block ends; yield its base URL."""
-    cmd = [sys.executable, "-m", "vcl.web.server", "--host", "127.0.0.1", "--port", "0"]
-    for folder in plugins:
-        cmd += ["--plugins", str(folder)]
-    cmd += list(args)
-    full_env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
-    with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
-        proc = subprocess.Popen(cmd, cwd=ROOT, env=full_env, stdout=out, stderr=err, text=True)
-        try:
-            url = _wait_for_url(proc, out, err, timeout)
-            yield url
-        finally:
-            proc.terminate()
-            try:
-                proc.wait(10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(5)
+    """Run the real server in a subprocess until the block ends; yield its base URL.
 
-
-def _wait_for_url(proc: subprocess.Popen, out: Any, err: Any, timeout: float) -> str:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        out.seek(0)
-        m = _URL.search(out.read())
-        if m:
-            url = m.group(1)
-            # The socket is bound before the banner; wait until the app answers too.
-            while time.monotonic() < deadline:
-                try:
-                    with urllib.request.urlopen(url + "/api/catalog", timeout=2) as r:
-                        if r.status == 200:
-                            return url
-                except OSError:
-                    time.sleep(0.1)
-        if proc.poll() is not None:
-            err.seek(0)
-            raise RuntimeError(f"the server exited with {proc.returncode}: {err.read()[-2000:]}")
-        time.sleep(0.05)
-    err.seek(0)
-    raise RuntimeError(f"the server did not start within {timeout} s: {err.read()[-2000:]}")
+    The same launcher as the benchmarks' (`vcl.launch`)."""
+    with launch(plugins, args, env, timeout, cwd=ROOT) as server:
+        yield server.url
 
 
 @pytest.fixture(scope="module")

@@ -3,20 +3,17 @@ check, session ids kept out of the logs, and malformed messages however deep ans
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
-import tempfile
 import time
 import urllib.request
 from html.parser import HTMLParser
 
 import pytest
-from conftest import ROOT, LabClient, _wait_for_url, start_server
+from conftest import ROOT, LabClient, start_server
 
 from tests._raw_ws import RawSocket
 from vcl.docs_render import _ELEMENTS as _MATHML_TAGS
 from vcl.docs_render import render_markdown, safe_mathml
+from vcl.launch import launch
 from vcl.web.security import origin_allowed, redact
 
 HOSTILE_TEX = [
@@ -98,24 +95,14 @@ def test_redact() -> None:
 @pytest.fixture(scope="module")
 def server_with_log():
     """The real server with its output in a file: ``(url, read_log)``."""
-    cmd = [sys.executable, "-m", "vcl.web.server", "--host", "127.0.0.1", "--port", "0"]
-    env = {**os.environ, "PYTHONUNBUFFERED": "1",
-           "VCL_ALLOWED_ORIGINS": '["https://lab.school.org"]'}
-    with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
-        proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=out, stderr=err, text=True)
-        try:
-            url = _wait_for_url(proc, out, err, 60)
+    env = {"VCL_ALLOWED_ORIGINS": '["https://lab.school.org"]'}
+    with launch(env=env, cwd=ROOT) as server:
 
-            def read_log() -> str:
-                time.sleep(0.3)
-                out.seek(0)
-                err.seek(0)
-                return out.read() + err.read()
+        def read_log() -> str:
+            time.sleep(0.3)
+            return server.output()
 
-            yield url, read_log
-        finally:
-            proc.terminate()
-            proc.wait(10)
+        yield server.url, read_log
 
 
 def test_the_session_id_never_reaches_the_log(server_with_log) -> None:

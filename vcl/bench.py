@@ -26,19 +26,17 @@ import multiprocessing
 import os
 import socket
 import statistics
-import subprocess
 import sys
-import tempfile
 import time
-import urllib.request
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
 import orjson
 
 from .engine import EngineSettings, Simulation
+from .launch import launch
 from .registry import Registry
 from .signals import Signal
 
@@ -177,12 +175,6 @@ def step_cost(cfg: BenchConfig, reg: Registry | None = None) -> StepCost:
 
 
 # ---------------------------------------------------------------------------- the server
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def process_cpu_seconds(pid: int) -> float | None:
     """User + system CPU time of a process (Linux ``/proc``), or None elsewhere."""
     try:
@@ -210,43 +202,13 @@ class Server:
 @contextlib.contextmanager
 def running_server(extra_env: dict[str, str] | None = None,
                    timeout: float = 30.0) -> Iterator[Server]:
-    """Start ``vcl serve`` on a free loopback port in a subprocess; yield it."""
-    port = free_port()
-    env = dict(os.environ)
+    """Start ``vcl serve`` on a free loopback port in a subprocess (`vcl.launch`, the tests'
+    launcher too); yield it."""
     # No grace period and no session cap: each ladder point starts from an empty server.
-    env.update({"VCL_GRACE_PERIOD": "0", "VCL_MAX_SESSIONS": "100000",
-                "VCL_LOG_LEVEL": "warning", "VCL_RATE": "1000", "VCL_BURST": "1000"})
-    env.update(extra_env or {})
-    # The server's log goes to a file: an unread pipe fills up and then blocks the server.
-    log = tempfile.TemporaryFile(mode="w+")
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "vcl.cli", "serve", "--host", "127.0.0.1", "--port", str(port)],
-        env=env, stdout=subprocess.DEVNULL, stderr=log, text=True,
-    )
-    try:
-        deadline = time.monotonic() + timeout
-        while True:
-            if proc.poll() is not None:
-                log.seek(0)
-                err = log.read()
-                raise RuntimeError(f"the server exited with {proc.returncode}: {err.strip()}")
-            try:
-                with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=1):
-                    break
-            except OSError:
-                if time.monotonic() > deadline:
-                    raise RuntimeError("the server did not answer within "
-                                       f"{timeout:g} s") from None
-                time.sleep(0.1)
-        yield Server(f"ws://127.0.0.1:{port}/ws", proc.pid)
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-        log.close()
+    env = {"VCL_GRACE_PERIOD": "0", "VCL_MAX_SESSIONS": "100000", "VCL_LOG_LEVEL": "warning",
+           "VCL_RATE": "1000", "VCL_BURST": "1000", **(extra_env or {})}
+    with launch(env=env, timeout=timeout) as server:
+        yield Server(server.ws_url, server.proc.pid)
 
 
 class _Client:
@@ -946,6 +908,7 @@ class AbuseScenario:
     abuser: dict[str, Any] = field(default_factory=dict)
     gaps_over_250ms: int = 0
     stalls: list[dict[str, float]] = field(default_factory=list)  # see `stalls`
+    rss_after: int = 0  # after the scenario and the quiet that follows it
 
     @property
     def ok(self) -> bool:
@@ -1036,9 +999,19 @@ async def _slow_reader(url: str, cfg: BenchConfig, ready: Callable[[], None]
         for m in ({"type": "hello", "session": None}, *SOAK_SETUP,
                   {"type": "set_speed", "factor": 0}):
             writer.write(_ws_frame(json.dumps(m)))
-        await asyncio.sleep(cfg.abuse_prefill)  # a long record; nothing is read, ever
+
+        async def drain_for(seconds: float) -> None:
+            # Read and discard: until the record is long and the server has seen it back at
+            # real time (a server holding a full queue reads no requests, set_speed included).
+            end = time.perf_counter() + seconds
+            while (left := end - time.perf_counter()) > 0:
+                with contextlib.suppress(TimeoutError):
+                    await asyncio.wait_for(reader.read(1 << 16), left)
+
+        await drain_for(cfg.abuse_prefill)
         writer.write(_ws_frame(json.dumps({"type": "set_speed", "factor": 1})))
-        ready()
+        await drain_for(1.0)
+        ready()  # from here on nothing is read, ever
         sent, written, end = 0, 0, time.perf_counter() + cfg.abuse_window
         req = _ws_frame(json.dumps({"type": "history", "t0": 0.0, "t1": 1e9,
                                     "max_points": 20000}))
@@ -1200,8 +1173,8 @@ async def _scenario(server: Server, victims: Sequence[_LightClient], name: str,
                          sum(len(c.errors) for c in victims) - errors0, stats, over, worst)
 
 
-async def _abuse(server: Server, cfg: BenchConfig,
-                 progress: Callable[[str], None]) -> AbuseResult:
+async def _abuse(server: Server, cfg: BenchConfig, progress: Callable[[str], None],
+                 names: Sequence[str]) -> AbuseResult:
     load_before = _load()
     victims = [_LightClient(server.url) for _ in range(cfg.abuse_victims)]
     out = []
@@ -1210,36 +1183,40 @@ async def _abuse(server: Server, cfg: BenchConfig,
         await _open_all(victims, SOAK_SETUP)
         lag.start()
         await asyncio.sleep(cfg.warmup)
-        for name in ("quiet", *ABUSES):
+        for name in ("quiet", *names):
             progress(f"  {name} ...")
             sc = await _scenario(server, victims, name, cfg, lag)
-            out.append(sc)
             progress(f"  {name}: p10 {sc.p10:.3f}, gaps p99 {sc.gap_p99_ms:.0f} ms, max "
                      f"{sc.gap_max_ms:.0f} ms; {sc.abuser}")
             await asyncio.sleep(cfg.abuse_settle)  # the next starts from a quiet server
+            out.append(replace(sc, rss_after=server.rss() or 0))
     finally:
         await lag.stop()
         await asyncio.gather(*(c.close() for c in victims))
     return AbuseResult(len(victims), out, load_before, _load(), lag.worst_s * 1e3)
 
 
-def abuse(cfg: BenchConfig, progress: Callable[[str], None] = lambda s: None) -> AbuseResult:
-    """The victims' real time and frame gaps, quiet and then under each of `ABUSES`, on a new
-    server with the default limits (`DEFAULT_LIMITS`)."""
+def abuse(cfg: BenchConfig, progress: Callable[[str], None] = lambda s: None,
+          names: Sequence[str] = tuple(ABUSES)) -> AbuseResult:
+    """The victims' real time and frame gaps, quiet and then under each of ``names`` (keys of
+    `ABUSES`), on a new server with the default limits (`DEFAULT_LIMITS`)."""
+    unknown = set(names) - set(ABUSES)
+    if unknown:
+        raise ValueError(f"unknown abuse {sorted(unknown)}; known: {', '.join(ABUSES)}")
     with running_server(DEFAULT_LIMITS) as server:
-        return asyncio.run(_abuse(server, cfg, progress))
+        return asyncio.run(_abuse(server, cfg, progress, names))
 
 
 def format_abuse(res: AbuseResult) -> str:
     """The abuse table: one row a scenario, the quiet baseline first."""
     lines = [f"{res.victims} victims at real time; one abuser at a time",
-             "scenario      p10 RT  gap p99  gap max  gaps   server RSS before/peak  abuser",
-             "              factor     (ms)     (ms)  >250ms                  (MiB)"]
+             "scenario      p10 RT  gap p99  gap max  gaps    server RSS before/peak/after  abuser",
+             "              factor     (ms)     (ms)  >250ms                         (MiB)"]
     for s in res.scenarios:
         ab = ", ".join(f"{k} {v}" for k, v in s.abuser.items())
         lines.append(f"{s.name:12s}  {s.p10:6.3f}  {s.gap_p99_ms:7.0f}  {s.gap_max_ms:7.0f}  "
-                     f"{s.gaps_over_250ms:6d}  {s.rss_before / 2**20:10.0f} / "
-                     f"{s.rss_peak / 2**20:5.0f}       {ab}"
+                     f"{s.gaps_over_250ms:6d}  {s.rss_before / 2**20:14.0f} / "
+                     f"{s.rss_peak / 2**20:4.0f} / {s.rss_after / 2**20:4.0f}   {ab}"
                      + ("" if s.ok else "   (below target)"))
     lines.append(f"victims' own event loop late by {res.client_lag_max_ms:.0f} ms at worst")
     lines.append(f"load average before -> after: {res.load_before} -> {res.load_after}")
