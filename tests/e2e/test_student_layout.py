@@ -71,3 +71,14 @@ def test_on_a_phone_run_comes_before_the_parameters(lab_page):
     assert run["y"] < params["y"], "Run sits below every parameter"
     assert run["y"] + run["height"] < 2 * 844, "Run is more than a screen down"
     assert not rec.errors, rec.errors
+
+
+def test_at_150_percent_zoom_the_chart_is_within_a_screen_of_the_animation(lab_page):
+    page, rec = lab_page
+    # 1280 x 720 at 150 % zoom is a CSS viewport of 853 x 480
+    page.set_viewport_size({"width": 853, "height": 480})
+    button(page, "Run").click()
+    page.wait_for_function("() => document.querySelector('#chart .main-svg') !== null")
+    anim, chart = _box(page, "#animation-panel"), _box(page, "#chart")
+    assert chart["y"] - (anim["y"] + anim["height"]) < 480, (anim, chart)
+    assert not rec.errors, rec.errors
