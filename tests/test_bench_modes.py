@@ -33,6 +33,7 @@ def test_soak_reports_memory_and_frame_figures(capsys):
     assert soak["frames"] > 0 and soak["errors"] == 0
     assert 0 < soak["gap_p99_ms"] <= soak["gap_max_ms"]
     assert soak["p10"] > 0 and len(soak["samples"]) >= 3
+    assert soak["gaps_over_250ms"] >= len(soak["stalls"]) and soak["client_lag_max_ms"] >= 0
     assert len(soak["load_before"]) == 3 and isinstance(soak["ok"], bool)
 
 
@@ -46,7 +47,8 @@ def test_abuse_reports_each_scenario_against_the_quiet_one(capsys):
     for name, s in scenarios.items():
         assert s["window"] >= 1.0, name
         assert s["p10"] > 0 and 0 < s["gap_p99_ms"] <= s["gap_max_ms"], name
-        assert 0 < s["rss_before"] <= s["rss_peak"], name
+        assert 0 < s["rss_before"] <= s["rss_peak"] and s["rss_after"] > 0, name
+        assert s["gaps_over_250ms"] >= len(s["stalls"]), name
         assert "error" not in s["abuser"], (name, s["abuser"])
     assert scenarios["flood"]["abuser"]["answers"] > 0
     assert scenarios["slow_reader"]["abuser"]["requests"] > 0
@@ -54,6 +56,14 @@ def test_abuse_reports_each_scenario_against_the_quiet_one(capsys):
     assert churn["welcome"] + churn["refused"] + churn["failed"] == 20
     assert churn["newcomer_admitted_after_s"] is not None
     assert len(scenarios["fast"]["abuser"]["rates"]) == 6
+
+
+def test_abuse_runs_only_the_scenarios_asked_for(capsys):
+    assert main(["bench", "--quick", "--json", "--abuse", "--abuse-victims", "2",
+                 "--abuse-seconds", "1", "--abuse-scenarios", "fast"]) == 0
+    assert list(json.loads(capsys.readouterr().out)["abuse"]["scenarios"]) == ["quiet", "fast"]
+    assert main(["bench", "--abuse", "--abuse-scenarios", "flood,nope"]) == 2
+    assert "nope" in capsys.readouterr().err
 
 
 def test_bench_refuses_a_soak_of_no_sessions(capsys):

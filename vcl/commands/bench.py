@@ -45,6 +45,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="sessions at real time during the abuse (default 50)")
     m.add_argument("--abuse-seconds", type=_positive(float), default=None, metavar="S",
                    help="seconds each abuse scenario is measured (default 10)")
+    m.add_argument("--abuse-scenarios", metavar="NAME,...", default=None,
+                   help="only these of flood, slow_reader, churn, fast (default: all)")
     m.add_argument("--churn-connections", type=_positive(int), default=None, metavar="N",
                    help="connections the churn scenario opens and closes (default 1000)")
 
@@ -94,7 +96,8 @@ def run(args: argparse.Namespace) -> int:
 def _modes(args: argparse.Namespace, cfg: Any, progress: Callable[[str], None]) -> int:
     from dataclasses import replace
 
-    from ..bench import abuse, format_abuse, format_soak, soak
+    from ..bench import ABUSES, abuse, format_abuse, format_soak, soak
+    from ._common import CommandError
 
     given = {"soak_sessions": args.soak_sessions, "soak_minutes": args.soak_minutes,
              "abuse_victims": args.abuse_victims, "abuse_window": args.abuse_seconds,
@@ -108,8 +111,15 @@ def _modes(args: argparse.Namespace, cfg: Any, progress: Callable[[str], None]) 
         out["soak"] = res.as_dict()
         text.append(format_soak(res))
     if args.abuse:
+        names = tuple(ABUSES)
+        if args.abuse_scenarios:
+            names = tuple(x.strip() for x in args.abuse_scenarios.split(",") if x.strip())
+            bad = [x for x in names if x not in ABUSES]
+            if bad or not names:
+                raise CommandError(f"--abuse-scenarios: unknown {', '.join(bad) or 'none'}; "
+                                   f"known: {', '.join(ABUSES)}")
         progress(f"abuse: {cfg.abuse_victims} victims, {cfg.abuse_window:g} s a scenario ...")
-        ab = abuse(cfg, progress)
+        ab = abuse(cfg, progress, names)
         out["abuse"] = ab.as_dict()
         text.append(format_abuse(ab))
     out["machine"] = {"cpus": os.cpu_count(), "python": sys.version.split()[0]}
