@@ -82,34 +82,24 @@ def _check_port_free(host: str, port: int) -> None:
 def run(args: argparse.Namespace) -> int:
     from pydantic import ValidationError
 
-    from ..settings import Locks, Settings
+    from ..settings import Locks
 
     if args.port is not None and not 0 <= args.port <= 65535:
         raise CommandError(f"--port {args.port}: must lie in 0..65535")
     for folder in args.plugins:
         if not folder.is_dir():
             raise CommandError(f"--plugins {folder}: no such folder")
+    from ..web.server import serve, settings_from_args
+
     try:
         # Only what was given on the command line: the rest comes from VCL_* variables.
-        fields: dict[str, object] = {}
-        if args.host is not None:
-            fields["host"] = args.host
-        if args.port is not None:
-            fields["port"] = args.port
-        if args.plugins:
-            fields["plugins"] = list(args.plugins)
-        if args.lock:
-            fields["locks"] = _locks(Locks, parse_locks(args.lock))
-        if args.grace_period is not None:
-            fields["grace_period"] = args.grace_period
-        settings = Settings(**fields)
+        locks = _locks(Locks, parse_locks(args.lock)) if args.lock else None
+        settings = settings_from_args(args, locks)
     except ValidationError as exc:
         err = exc.errors()[0]
         where = ".".join(str(p) for p in err["loc"])
         flag = "--lock " if where.startswith(tuple(Locks.model_fields)) else "--"
         raise CommandError(f"{flag}{where}: {err['msg']}") from None
-    _check_port_free(settings.host, settings.port)
-    from ..web.server import serve
-
+    _check_port_free(settings.host, settings.port)  # type: ignore[attr-defined]
     result = serve(settings)
     return int(result or 0)

@@ -114,8 +114,12 @@ def add_serve_arguments(parser: argparse.ArgumentParser) -> None:
                         help="mode=manual, plant=NAME, controller=NAME, plant_params=true, ...")
 
 
-def settings_from_args(args: argparse.Namespace) -> object:
-    """A `Settings` from the options; anything not given comes from ``VCL_*`` variables."""
+def settings_from_args(args: argparse.Namespace, locks: object | None = None) -> object:
+    """A `Settings` from the options; anything not given comes from ``VCL_*`` variables.
+
+    ``locks``: the `Locks` already parsed from ``--lock`` (``vcl serve`` explains a bad one in
+    its own words); else ``--lock`` is read here.
+    """
     from ..settings import Locks, Settings
 
     fields: dict[str, object] = {}
@@ -127,7 +131,9 @@ def settings_from_args(args: argparse.Namespace) -> object:
         fields["plugins"] = list(args.plugins)
     if args.grace_period is not None:
         fields["grace_period"] = args.grace_period
-    if args.lock:
+    if locks is not None:
+        fields["locks"] = locks
+    elif args.lock:
         locks = {}
         for item in args.lock:
             key, _, value = item.partition("=")
