@@ -383,7 +383,7 @@ export class Chart {
         title: { text: p.title, font: { size: 13 } }, zeroline: true, zerolinecolor: "#c9d1dc",
         gridcolor: "#e8edf3", automargin: true, fixedrange: true, range: this.yRange(p.key), autorange: false,
       };
-      if (p.overlay) Object.assign(ax, { overlaying: p.overlay, side: "right", showgrid: false, zerolinecolor: "#9aa6b2" });
+      if (p.overlay) Object.assign(ax, { overlaying: p.overlay, side: "right", showgrid: false, zerolinecolor: "#9aa6b2", tickmode: "auto", nticks: 6 });
       else ax.domain = domains[p.axis];
       layout[name] = ax;
     }
