@@ -68,6 +68,10 @@ class Settings(BaseSettings):
     tick_budget
         Wall-clock seconds of simulation one session may use per tick at "as fast as
         possible"; bounds the CPU one user takes from the others.
+    fast_share
+        The share of each 50 ms tick that all the "as fast as possible" sessions of a process
+        may use together (they split it evenly), so that however many run at top speed, the
+        real-time sessions keep the rest.
     max_sessions
         Sessions (connected or in their grace period) one process accepts. With the engine's
         history limit (`vcl.engine.EngineSettings.max_cells`: 7.2 million numbers, 58 MB, two
@@ -104,6 +108,7 @@ class Settings(BaseSettings):
     burst: int = Field(120, ge=1)
     send_queue_bytes: int = Field(512 * 1024, ge=16 * 1024)
     tick_budget: float = Field(0.02, gt=0)
+    fast_share: float = Field(0.3, gt=0, le=1)
     max_sessions: int = Field(300, ge=1)
     analysis_processes: int = Field(1, ge=0, le=64)
     evict_after: float = Field(5.0, ge=0)

@@ -71,6 +71,12 @@ class SessionManager:
         log.info("session %s created (%d open)", session.tag, len(self.sessions))
         return session
 
+    def fast_budget(self, tick: float, own: float) -> float:
+        """CPU seconds one "as fast as possible" session may use this tick: its own budget, or
+        its even part of the server-wide share of a tick (``settings.fast_share``)."""
+        fast = sum(1 for s in self.sessions.values() if s.running and s.speed == 0)
+        return min(own, self.settings.fast_share * tick / max(fast, 1))
+
     def get(self, sid: str) -> Session | None:
         return self.sessions.get(sid)
 

@@ -65,7 +65,7 @@ class Pacer:
                 continue
             now = loop.time()
             if s.speed == 0:
-                rows = self._advance_for(budget)
+                rows = self._advance_for(s.manager.fast_budget(tick, budget))
                 anchor = None
             else:
                 steps_per_s = s.speed / st.dt
