@@ -101,7 +101,9 @@ class PI2(Controller):
     parameters = (
         Parameter("scheme", "scheme", "", 3, 1, 4,
                   "1: Kc + Ki1/s + Ki2/s², 2: two PI in series, 3: two equal PI in series, "
-                  "4: Belanger-Luyben", live=False, kind="int"),
+                  "4: Belanger-Luyben", live=False, kind="int",
+                  choices=("1: Kc + Ki1/s + Ki2/s²", "2: two PI in series",
+                           "3: two equal PI in series", "4: Belanger-Luyben")),
         Parameter("Kc", "Kc", "", 1.0, -1e4, 1e4, "Controller gain"),
         # Each scheme's own parameters are shown only with it (shown_when); the others keep
         # their values, and a change of scheme converts the tuning (convert_params).

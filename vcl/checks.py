@@ -38,6 +38,9 @@ def _check_parameters(params: tuple[Parameter, ...]) -> None:
         _require(bool(_NAME.match(p.name)), f"parameter name {p.name!r} is not an identifier")
         _require(p.min <= p.default <= p.max, f"parameter {p.name}: default outside [min, max]")
         _require(bool(p.label), f"parameter {p.name}: empty label")
+        if p.choices:
+            _require(p.kind == "int" and len(p.choices) == round(p.max - p.min) + 1,
+                     f"parameter {p.name}: choices name each whole value from min to max")
         for other, _values in p.shown_when:
             _require(other in names, f"parameter {p.name}: shown_when names unknown {other!r}")
 

@@ -183,7 +183,8 @@ def test_pi2_shows_only_the_parameters_of_its_scheme(lab_page):
 
     seen = {}
     for scheme in (1, 2, 3, 4):
-        type_value(page, "scheme", str(scheme))
+        # The scheme is a named choice (a menu), not a number.
+        page.get_by_role("combobox", name="scheme", exact=True).select_option(str(scheme))
         page.wait_for_function(f"() => window.VCL.app.state.controller_params.scheme === {scheme}")
         want = {n for n, c in conds.items() if all(scheme in v for v in c.values())}
         seen[scheme] = shown()
