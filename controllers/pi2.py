@@ -209,6 +209,27 @@ class PI2(Controller):
                 bias[j] = u - p["Kc"] * e[j]  # manual reset: no integrator to absorb it
         return xc, bias
 
+    def retune(self, old, new, xc, sig, dt):
+        """Keep the output continuous across a change of the gains or integral times: x1 (the
+        integral of the error) stays, x2 absorbs the difference (x1 when there is no double
+        integral). Without an integrator to absorb it, the output moves as the law says."""
+        if self.scheme != int(new["scheme"]):
+            return None  # a change of scheme rebuilds the controller (convert_params)
+        w1, w2 = _integral_weights(self.scheme, old)
+        n1, n2 = _integral_weights(self.scheme, new)
+        if n1 == 0 and n2 == 0:
+            return None
+        xc = np.array(xc, dtype=float)
+        for j in range(self.n_loops):
+            x1, x2 = xc[2 * j], xc[2 * j + 1]
+            e = float(sig.r[j] - sig.y[j])
+            rest = old["Kc"] * e + w1 * x1 + w2 * x2 - new["Kc"] * e  # what the integrals owe
+            if n2 != 0:
+                xc[2 * j + 1] = (rest - n1 * x1) / n2
+            else:
+                xc[2 * j] = rest / n1
+        return xc
+
     @classmethod
     def convert_params(cls, old, changes):
         """Convert the tuning to the new scheme (Appendix A) where the same controller exists.

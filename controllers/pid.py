@@ -119,6 +119,24 @@ class PID(Controller):
         xc = np.column_stack([integ, e]).ravel()
         return xc, bias
 
+    def retune(self, old, new, xc, sig, dt):
+        """Re-scale the integral so that the output is the same before and after a change of
+        the gains, times or filter (at steady state: no kick). Without integral action the
+        output moves as the new law says (a P-only gain change is meant to move it)."""
+        if not new["integral"] or new["Kc"] == 0:
+            return None
+        def derivative(p, e, ef):
+            return p["derivative"] * p["tau_d"] * (e - ef) / max(p["tau_d"] / p["N"], 2 * dt)
+
+        xc = np.array(xc, dtype=float)
+        for j in range(self.n_loops):
+            integ, ef = xc[2 * j], xc[2 * j + 1]
+            e = float(sig.r[j] - sig.y[j])
+            before = old["Kc"] * (e + old["integral"] * integ / old["tau_i"]
+                                  + derivative(old, e, ef))
+            xc[2 * j] = new["tau_i"] * (before / new["Kc"] - e - derivative(new, e, ef))
+        return xc
+
     def transfer_function(self, p, dt):
         s = control.tf("s")
         tau_f = max(p["tau_d"] / p["N"], 2 * dt)

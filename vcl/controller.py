@@ -260,6 +260,18 @@ class Controller:
         """
         return np.zeros(self.nx), sig.bias
 
+    def retune(self, old: Mapping[str, float], new: Mapping[str, float], xc: np.ndarray,
+               sig: Signals, dt: float) -> np.ndarray | None:
+        """The state that keeps the output continuous when live parameters change in Auto.
+
+        ``old`` and ``new`` are the parameters before and after; ``xc`` the present state,
+        ``sig`` the present signals. Return the new state, or None to keep ``xc`` (the output
+        then moves as the law says: a P-only controller's gain change moves its output, and
+        that is what it means). An integral state re-scaled here is what industrial
+        controllers do so that a retune at steady state gives no kick. Default: None.
+        """
+        return None
+
     # -- sampled controllers -------------------------------------------------------------------
     def sample_time(self, p: Mapping[str, float]) -> float:
         """Sample time in seconds of a sampled controller."""

@@ -673,7 +673,17 @@ class Simulation:
             self.set_controller(cls, params)
             self.controller.note_conversion(notes)
         else:
-            self.controller.params = dict(self.controller.params, **checked)
+            old = self.controller.params
+            new = dict(old, **checked)
+            xc = None
+            if self.mode == "auto" and not self.controller.sampled:
+                # Bumpless retuning: the controller may re-scale its integral so that the new
+                # gains take over from the output applied now (no kick at steady state).
+                xc = self.controller.retune(old, new, self.xc.copy(), self.controller_signals(),
+                                            self.settings.dt)
+            self.controller.params = new
+            if xc is not None:
+                self.xc = np.asarray(xc, dtype=float)
 
     @staticmethod
     def _check_relations(cls: type, params: Mapping[str, float], where: str) -> None:
