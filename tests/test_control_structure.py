@@ -30,17 +30,19 @@ def _two_pi_loops_by_hand(steps: int, dt: float, kc: float, tau_i: float) -> np.
     A = np.array([[-3.0, 2.0], [4.0, -5.0]])  # the two tanks' defaults
     B = np.diag([1.0, 2.0])
 
-    def r(t: float) -> np.ndarray:
-        r1 = 0.5 if t >= 0.5 - 1e-12 else 0.0
+    def r(t: float, left: bool = False) -> np.ndarray:
+        # A step is on from 0.5; the last stage of the step that ends at 0.5 sees the value
+        # just before it (its left limit), the first stage of the next the value after.
+        r1 = 0.5 if (t > 0.5 + 1e-12 if left else t >= 0.5 - 1e-12) else 0.0
         r2 = -0.1 * (t - 1.0) if t >= 1.0 - 1e-12 else 0.0
         return np.array([r1, r2])
 
-    def law(z: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
-        e = r(t) - z[:2]
+    def law(z: np.ndarray, t: float, left: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        e = r(t, left) - z[:2]
         return kc * (e + z[2:] / tau_i), e
 
-    def f(z: np.ndarray, t: float) -> np.ndarray:
-        u, e = law(z, t)
+    def f(z: np.ndarray, t: float, left: bool = False) -> np.ndarray:
+        u, e = law(z, t, left)
         return np.concatenate([A @ z[:2] + B @ u, e])
 
     z = np.zeros(4)
@@ -53,7 +55,7 @@ def _two_pi_loops_by_hand(steps: int, dt: float, kc: float, tau_i: float) -> np.
         k1 = f(z, t)
         k2 = f(z + dt / 2 * k1, t + dt / 2)
         k3 = f(z + dt / 2 * k2, t + dt / 2)
-        k4 = f(z + dt * k3, t + dt)
+        k4 = f(z + dt * k3, t + dt, left=True)
         z = z + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     return np.array(rows)
 
@@ -240,3 +242,29 @@ def test_a_derived_output_is_recorded_as_the_closed_form_says():
               for i in range(1, 5)]
     assert np.max(np.abs(data[:, cols.index("h_mean")] - np.mean(levels, axis=0))) < 1e-9
     assert np.max(np.abs(data[:, cols.index("h4")] - levels[3])) < 1e-9
+
+
+def test_the_ctms_speed_loop_follows_python_controls_closed_loop():
+    """Issue 12: a step "at 0.5" acts at 0.5. The DC motor's speed under the CTMS PID
+    (Kp = 100, Ki = 200, Kd = 10, the derivative filtered at tau_f = 2 dt) against
+    python-control's step of the same closed loop, shifted by 0.5 s: to 1e-4."""
+    import control
+
+    dt = 1e-3
+    kc, tau_i, tau_d, tau_f = 100.0, 0.5, 0.1, 2 * dt
+    sim = Simulation(MOTOR(), PID({"Kc": kc, "tau_i": tau_i, "tau_d": tau_d, "N": 1000.0}),
+                     EngineSettings(dt=dt, period_steps=50, record_every=1))
+    sim.set_pairing((("V", "omega"),))
+    sim.set_mode("auto")
+    sim.set_signal("setpoint:omega", Signal(kind="step", amplitude=1.0, start=0.5))
+    sim.advance(2500)
+    cols, data = sim.history.table()
+    s = control.tf("s")
+    C = kc * (1 + 1 / (tau_i * s) + tau_d * s / (tau_f * s + 1))
+    G = sim.plant.linear_model(sim.plant.params)[1, 0]  # V -> omega
+    T = control.feedback(C * G, 1)
+    t = data[:, 0]
+    after = t >= 0.5
+    ref = control.step_response(T, t[after] - 0.5).outputs
+    assert np.max(np.abs(data[after, cols.index("omega")] - ref)) < 1e-4
+    assert np.all(data[~after, cols.index("omega")] == 0.0)

@@ -44,9 +44,10 @@ BLOW_UP = 1e9
 
 #: Packed (period-long) functions kept per compiled program, least recently used dropped. The
 #: engine's chunks come in a fixed set of shapes (`vcl.engine.chunk_length`: 13 at the
-#: defaults), so this bound is a safety net; each packed function of the DC motor costs some
+#: defaults, each with and without the left limits of a jumping signal), so this bound is a
+#: safety net; each packed function of the DC motor costs some
 #: 0.4 MB.
-PACKED_MAX = 32
+PACKED_MAX = 48
 
 
 def chunk_shapes(period: int, every: int) -> list[tuple[int, tuple[int, int]]]:
@@ -130,6 +131,7 @@ class StepProgram:
         # A plant with dead time runs every chunk in full (`run`): its record comes later.
         for key in dict.fromkeys((n, None if self.layout.delayed else rec) for n, rec in shapes):
             self._packed_fn(key[0], every, key[1])
+            self._packed_fn(key[0], every, key[1], every)  # a chunk where a signal jumps
 
     def repeated(self, n: int) -> ca.Function:
         """``n`` steps: (z0, t (1, n), S (W*stages, n), p, bias) -> (z (nz, n), rec (nu+ny, n))."""
@@ -140,28 +142,31 @@ class StepProgram:
         return fn
 
     def run(
-        self, z0: np.ndarray, t0: float, grid: np.ndarray, p: np.ndarray, bias: np.ndarray
+        self, z0: np.ndarray, t0: float, grid: np.ndarray, p: np.ndarray, bias: np.ndarray,
+        left: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """``n`` steps from ``z0`` at ``t0``; ``grid`` holds the stage inputs (W, sub * n + 1).
 
-        Returns the states after each step (nz, n) and, at the start of each step, the MVs and
-        outputs (nu + ny, n).
+        ``left`` (W, n): the inputs just before the end of each step, where a signal jumps at
+        a step's end (its last stage must see the value before the jump; the next step's
+        first stage, on the same grid point, the value after). Returns the states after each
+        step (nz, n) and, at the start of each step, the MVs and outputs (nu + ny, n).
         """
         n = (grid.shape[1] - 1) // self.sub
-        res = self._call(n, None, z0, t0, grid, p, bias)
+        res = self._call(n, None, z0, t0, grid, p, bias, left)
         nz = self.layout.nx + self.layout.nxc
         res = res.reshape(nz + self.layout.nrec, n, order="F")
         return res[:nz], res[nz:]
 
     def run_recorded(
         self, z0: np.ndarray, t0: float, grid: np.ndarray, p: np.ndarray, bias: np.ndarray,
-        first: int, every: int,
+        first: int, every: int, left: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
         """`run`, returning only what the engine records: the final state, and the states, MVs
         and outputs at the start of steps ``first, first + every, ...``, and whether every value
         of the chunk stayed finite and below `BLOW_UP` (checked inside CasADi)."""
         n = (grid.shape[1] - 1) // self.sub
-        res = self._call(n, (first, every), z0, t0, grid, p, bias)
+        res = self._call(n, (first, every), z0, t0, grid, p, bias, left)
         lay = self.layout
         nz, nr = lay.nx + lay.nxc, lay.nrec
         k = len(range(first, n, every))
@@ -172,60 +177,74 @@ class StepProgram:
         return z_end, z_rec, rec, bool(np.isfinite(total) and peak <= BLOW_UP)
 
     def _call(self, n: int, record: tuple[int, int] | None, z0: np.ndarray, t0: float,
-              grid: np.ndarray, p: np.ndarray, bias: np.ndarray) -> np.ndarray:
+              grid: np.ndarray, p: np.ndarray, bias: np.ndarray,
+              left: np.ndarray | None = None) -> np.ndarray:
         # Rows of the grid that are constant over the chunk (a constant set point, a zero
         # disturbance, the bias) travel as one number each instead of 2n + 1.
         varying = tuple(bool(v) for v in (grid.min(axis=1) != grid.max(axis=1)))
-        fn = self._ready(n, varying, record)
+        # Rows that jump at a step's end in this chunk (a step, a square wave's edge) also send
+        # their left limits there; almost every chunk has none.
+        ends = grid[:, self.sub :: self.sub]
+        jumps = (tuple(bool(j) for j in (left != ends).any(axis=1))
+                 if left is not None else ())
+        if not any(jumps):
+            jumps = ()
+        fn = self._ready(n, varying, record, jumps)
         if fn is None:
             # Not packed yet for this pattern of constant rows: run the fully varying variant
             # (warmed by `warm`, always correct, a little slower) and pack this one in the
             # background, so that the event loop never waits for a compile.
-            fallback = self._ready(n, (True,) * len(varying), record)
+            every = (True,) * len(varying)
+            jumps_all = every if jumps else ()
+            fallback = self._ready(n, every, record, jumps_all)
             if fallback is None:
-                fn = self._packed_fn(n, varying, record)
+                fn = self._packed_fn(n, varying, record, jumps)
             else:
-                _BACKGROUND.submit(self._packed_fn, n, varying, record)
-                fn, varying = fallback, (True,) * len(varying)
+                _BACKGROUND.submit(self._packed_fn, n, varying, record, jumps)
+                fn, varying, jumps = fallback, every, jumps_all
         rows = np.array(varying)
         # Each argument crossing into CasADi has a fixed cost larger than the arithmetic of a
         # few steps: everything goes in as one column.
-        arg = np.concatenate([z0, p, bias, [t0], grid[~rows, 0], grid[rows].ravel(order="F")])
-        return np.array(fn(arg).nonzeros())
+        parts = [z0, p, bias, [t0], grid[~rows, 0], grid[rows].ravel(order="F")]
+        if jumps:
+            parts.append(left[np.array(jumps)].ravel(order="F"))  # type: ignore[index]
+        return np.array(fn(np.concatenate(parts)).nonzeros())
 
-    def _ready(self, n: int, varying: tuple[bool, ...], record: tuple[int, int] | None
-               ) -> ca.Function | None:
+    def _ready(self, n: int, varying: tuple[bool, ...], record: tuple[int, int] | None,
+               jumps: tuple[bool, ...] = ()) -> ca.Function | None:
+        key = (n, varying, record, jumps)
         with self._lock:
-            fn = self._packed.get((n, varying, record))
+            fn = self._packed.get(key)
             if fn is not None:
-                self._packed.move_to_end((n, varying, record))
+                self._packed.move_to_end(key)
             return fn
 
-    def _packed_fn(self, n: int, varying: tuple[bool, ...], record: tuple[int, int] | None
-                   ) -> ca.Function:
-        key = (n, varying, record)
+    def _packed_fn(self, n: int, varying: tuple[bool, ...], record: tuple[int, int] | None,
+                   jumps: tuple[bool, ...] = ()) -> ca.Function:
+        key = (n, varying, record, jumps)
         with self._lock:
             fn = self._packed.get(key)
             if fn is not None:
                 self._packed.move_to_end(key)
                 return fn
-        fn = self._pack(n, varying, record)
+        fn = self._pack(n, varying, record, jumps)
         with self._lock:
             self._packed[key] = fn
             while len(self._packed) > PACKED_MAX:
                 self._packed.popitem(last=False)
         return fn
 
-    def _pack(self, n: int, varying: tuple[bool, ...], record: tuple[int, int] | None
-              ) -> ca.Function:
+    def _pack(self, n: int, varying: tuple[bool, ...], record: tuple[int, int] | None,
+              jumps: tuple[bool, ...] = ()) -> ca.Function:
         st = self.step
         nz, np_, nb = st.size1_in(0), st.size1_in(3), st.size1_in(4)
         m = self.sub
         nv = sum(varying)
         nc = len(varying) - nv
         nconst = nz + np_ + nb + 1 + nc
-        arg = ca.MX.sym("arg", nconst + nv * (m * n + 1))
-        const, g = arg[:nconst], arg[nconst:]
+        nj = sum(jumps)
+        arg = ca.MX.sym("arg", nconst + nv * (m * n + 1) + nj * n)
+        const, g = arg[:nconst], arg[nconst : nconst + nv * (m * n + 1)]
         z0, p, b = const[:nz], const[nz : nz + np_], const[nz + np_ : nz + np_ + nb]
         t0 = const[nz + np_ + nb]
         fixed = const[nz + np_ + nb + 1 :]
@@ -239,7 +258,18 @@ class StepProgram:
                 rows.append(ca.repmat(fixed[ic], 1, m * n + 1))
                 ic += 1
         G = ca.vertcat(*rows)
-        S = ca.vertcat(*[G[:, [m * k + round(ci * m) for k in range(n)]] for ci in self.c])
+        stages = [G[:, [m * k + round(ci * m) for k in range(n)]] for ci in self.c]
+        if nj:
+            # The stages at a step's end (c = 1) see the left limits of the rows that jump.
+            Lj = ca.reshape(arg[nconst + nv * (m * n + 1) :], nj, n)
+            jump_rows = [i for i, j in enumerate(jumps) if j]
+            for s_i, ci in enumerate(self.c):
+                if round(ci * m) == m:
+                    cols = [stages[s_i][i, :] for i in range(len(varying))]
+                    for k, i in enumerate(jump_rows):
+                        cols[i] = Lj[k, :]
+                    stages[s_i] = ca.vertcat(*cols)
+        S = ca.vertcat(*stages)
         T = t0 + self.dt * ca.DM(np.arange(n)).T
         zs, rec = self.repeated(n)(z0, T, S, ca.repmat(p, 1, n), ca.repmat(b, 1, n))
         # expand(): the whole period as one flat SX program runs about twice as fast in CasADi's

@@ -349,27 +349,33 @@ class Simulation:
 
     # ------------------------------------------------------------------ signals at instants
     def _stage_inputs(
-        self, times: np.ndarray, u_manual: np.ndarray | None, delayed: bool = True
+        self, times: np.ndarray, u_manual: np.ndarray | None, delayed: bool = True,
+        left: bool = False,
     ) -> np.ndarray:
         """Stage inputs of the compiled step at ``times`` (n, stages) -> (n, stages, width).
 
         With ``delayed=False`` the dead-time block is left at zero: enough for a probe, whose
-        outputs (u and y at the start of a step) do not depend on it.
+        outputs (u and y at the start of a step) do not depend on it. With ``left`` the
+        signals' values just before ``times`` (`vcl.signals.Signal.left`).
         """
         lay = self._program().layout
         S = np.zeros((*times.shape, lay.width))
+
+        def value(sig: Signal) -> np.ndarray:
+            return sig.left(times) if left else sig(times)
+
         c = 0
         for cv in self.structure.cvs:
-            S[..., c] = self.signals[f"setpoint:{cv}"](times)
+            S[..., c] = value(self.signals[f"setpoint:{cv}"])
             c += 1
         for m, mv in enumerate(self.plant.inputs):
             if u_manual is not None:
                 S[..., c] = u_manual[m]
             else:
-                S[..., c] = self.bias[mv.name] + self.signals[f"mv:{mv.name}"](times)
+                S[..., c] = self.bias[mv.name] + value(self.signals[f"mv:{mv.name}"])
             c += 1
         for dv in self.plant.disturbances:
-            S[..., c] = self.signals[f"disturbance:{dv.name}"](times)
+            S[..., c] = value(self.signals[f"disturbance:{dv.name}"])
             c += 1
         if lay.delayed and delayed:
             S[..., c : c + lay.nu] = self._delay.at(times - self.dead_time(), lay.nu,
@@ -504,9 +510,18 @@ class Simulation:
         t_start = self.t
         # Stage inputs on the grid of sub-steps shared by consecutive RK stages (see StepProgram).
         grid_t = prog.grid_times(k0, n)
-        G = self._stage_inputs(grid_t[None, :], self.u_hold if self._sampled_auto() else None)[0]
+        u_hold = self.u_hold if self._sampled_auto() else None
+        G = self._stage_inputs(grid_t[None, :], u_hold)[0]
         if not np.isfinite(G).all():
             self._bad_signal(G, grid_t)
+        # Where a signal varies it may jump at a step's end: the last RK stage of that step
+        # takes the value just before the jump (the next step's first, the value after).
+        left = None
+        if (G.min(axis=0) != G.max(axis=0)).any():
+            ends = grid_t[prog.sub :: prog.sub]
+            left = self._stage_inputs(ends[None, :], u_hold, left=True)[0].T
+            if not np.isfinite(left).all():
+                self._bad_signal(left.T, ends)
         t_steps = (k0 + np.arange(n)) * dt
         z0 = self._z()
         every = self._settings.record_every
@@ -514,16 +529,17 @@ class Simulation:
         sel = np.arange(first, n, every)
         if lay.delayed:
             # The dead-time history needs the MV of every step.
-            z_all, rec = prog.run(z0, t_start, G.T, self._params(), self._bias_vector())
+            z_all, rec = prog.run(z0, t_start, G.T, self._params(), self._bias_vector(), left)
             self._require_healthy(n, z_all, rec, t_start)
             self._delay.push(t_steps, rec[: lay.nu], keep=self.dead_time())
             z_sel = np.hstack([z0[:, None], z_all[:, :-1]])[:, sel]
             z_end, rec_sel = z_all[:, -1], rec[:, sel]
         else:
             z_end, z_sel, rec_sel, healthy = prog.run_recorded(
-                z0, t_start, G.T, self._params(), self._bias_vector(), first, every)
+                z0, t_start, G.T, self._params(), self._bias_vector(), first, every, left)
             if not healthy:  # CasADi's check failed: rerun in full to say where and why
-                z_all, rec = prog.run(z0, t_start, G.T, self._params(), self._bias_vector())
+                z_all, rec = prog.run(z0, t_start, G.T, self._params(), self._bias_vector(),
+                                      left)
                 self._require_healthy(n, z_all, rec, t_start, flagged=True)
         out = self._rows(w, t_steps[sel], z_sel, rec_sel[: lay.nu], rec_sel[lay.nu :],
                          G[prog.sub * sel, :])

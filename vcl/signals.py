@@ -85,6 +85,30 @@ class Signal:
         with np.errstate(over="ignore", invalid="ignore"):
             return np.where(on, o + a * shape, o)
 
+    def left(self, t: np.ndarray | float) -> np.ndarray:
+        """The value just before ``t`` (the left limit): differs from ``self(t)`` only where the
+        shape jumps at ``t``. An RK step that ends at a jump must see the value before it in
+        its last stage, and the next step the value after it in its first."""
+        if self.kind in ("constant", "ramp", "sine"):  # continuous everywhere
+            return self(t)
+        t = np.asarray(t, dtype=float)
+        s = t - self.start
+        on = s > 1e-9 * max(1.0, abs(self.start))
+        a, o = self.amplitude, self.offset
+        if self.kind == "step":
+            shape = np.ones_like(t)
+        else:
+            phase = np.mod(s / self.period, 1.0)
+            phase = np.where(phase < 1e-9, 1.0, phase)  # just before a period starts
+            if self.kind == "square":
+                shape = np.where(phase <= self.duty, 1.0, -1.0)
+            elif self.kind == "pulse":
+                shape = np.where(phase <= self.duty, 1.0, 0.0)
+            else:  # sawtooth
+                shape = phase
+        with np.errstate(over="ignore", invalid="ignore"):
+            return np.where(on, o + a * shape, o)
+
     def with_(self, **changes: float | str) -> Signal:
         return replace(self, **changes)  # type: ignore[arg-type]
 
