@@ -23,7 +23,8 @@ applied then, so closing the loop is bumpless. The gain $[K_x\ K_z]$ minimises
 $$J = \int_0^\infty \left(q_x\,\lVert x - x_0 \rVert^2 + \sum_i q_i z_i^2
 + \sum_j r_j (u_j - \bar u_j)^2\right) dt$$
 
-for the plant's linear model (its own, or its linearisation at the initial state) augmented with
+for the plant's linear model (its own, or its linearisation at the initial state with the MVs
+at 0) augmented with
 the integrators, by the continuous algebraic Riccati equation (python-control's `lqr`). The
 integrators remove any steady-state error of the CVs (as many CVs as MVs at most).
 
@@ -76,6 +77,11 @@ class LQR(Controller):
         self.nx = len(st.cvs) + len(states)  # integrals z, then the state x0 at take-over
         self._gains = None
 
+    def __init__(self, params=None, plant=None, structure=None, *, carry=False):
+        super().__init__(params, plant, structure, carry=carry)
+        if plant is not None:
+            self.gains()  # a plant or structure with no LQR gain is refused here, not later
+
     def _model(self) -> tuple[np.ndarray, ...]:
         """A, B (the structure's MVs), C (its CVs) of the plant's linear model."""
         plant = self.plant
@@ -93,10 +99,11 @@ class LQR(Controller):
         C = np.asarray(sys.C, dtype=float)[[outs.index(c) for c in self.structure.cvs], :]
         return A, B, C
 
-    def gains(self, p=None) -> tuple[np.ndarray, np.ndarray]:
-        """``(Kx, Kz)`` of the present weights (solved once per build)."""
+    def gains(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(Kx, Kz)`` of the present weights (solved once per build: a weight change
+        rebuilds the controller)."""
         if self._gains is None:
-            p = p or self.params
+            p = self.params
             A, B, C = self._model()
             n, ncv, nmv = A.shape[0], C.shape[0], B.shape[1]
             Aa = np.block([[A, np.zeros((n, ncv))], [-C, np.zeros((ncv, ncv))]])
@@ -109,6 +116,13 @@ class LQR(Controller):
                 raise ValueError(f"no LQR gain for this plant and structure ({exc}); are the "
                                  "CVs controllable from these MVs?") from None
             K = np.asarray(K, dtype=float)
+            worst = float(np.max(np.linalg.eigvals(Aa - Ba @ K).real))
+            if not np.all(np.isfinite(K)) or worst >= 0:
+                # A Riccati solver may return a gain for a system it cannot stabilise (no MV
+                # reaches an unstable mode): refuse it rather than run an unstable loop.
+                raise ValueError("no LQR gain stabilises this plant with these MVs (a closed-"
+                                 f"loop pole at Re s = {worst:.3g}); are the CVs controllable "
+                                 "from these MVs?")
             self._gains = (K[:, :n], K[:, n:])
         return self._gains
 
@@ -155,7 +169,7 @@ class LQR(Controller):
         """``[r; outputs] -> u`` without the limits, in deviation from the take-over point."""
         if self._x_from_y is None:
             return None  # the law reads the state, which the outputs do not give
-        Kx, Kz = self.gains(p)
+        Kx, Kz = self.gains()
         ncv, ny = len(self.structure.cvs), len(self.plant.outputs)
         outs = [v.name for v in self.plant.outputs]
         Sy = np.zeros((ncv, ny))  # y_cv = Sy y

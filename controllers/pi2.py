@@ -60,8 +60,10 @@ $\tau'_2 = 4\tau'^2_1$), which becomes very slow when $\theta \gtrsim \tau$ (on 
 Figure 3-6 it stays stable, with a slowest mode of 528 s at $\theta = \tau = 10$ s and of about
 7700 s at $\tau = 2$ s, $\theta = 20$ s), and warns.
 
-Each tuning is checked on the plant's model before it is applied: the closed-loop poles (the dead
-time as the Padé model of the Analysis tab) tell an **unstable** loop, and a simulated unit ramp
+Each tuning is checked on the plant's model before it is applied: the closed-loop poles (those
+of the Padé model of the dead time, each refined by Newton's method to the exact root of the
+delay's characteristic equation it converges to, as the Analysis tab does) tell an
+**unstable** loop, and a simulated unit ramp
 over $40\max(\tau, \theta)$ tells a stable one that is **slow** (not settled within that
 horizon; the message gives its slowest time constant) from one that **settles**.
 

@@ -268,3 +268,31 @@ def test_the_ctms_speed_loop_follows_python_controls_closed_loop():
     ref = control.step_response(T, t[after] - 0.5).outputs
     assert np.max(np.abs(data[after, cols.index("omega")] - ref)) < 1e-4
     assert np.all(data[~after, cols.index("omega")] == 0.0)
+
+
+def test_warmed_fallbacks_survive_any_number_of_constant_row_patterns():
+    """Review finding: the fully varying variants every chunk falls back on were evicted by the
+    patterns of constant rows, and a later chunk then compiled on the event loop."""
+    sim = Simulation(TANKS(), PID())
+    sim.set_mode("auto")
+    sim.prepare()
+    prog = sim.wiring().program
+    pinned = set(prog._pinned)
+    targets = list(sim.signals)
+    rng = np.random.default_rng(5)
+    for _ in range(200):  # many patterns of which rows vary, over every chunk shape
+        for target in targets:
+            kind = "sine" if rng.random() < 0.5 else "constant"
+            sim.set_signal(target, Signal(kind=kind, amplitude=0.01, offset=0.0, period=0.3))
+        sim.advance(int(rng.integers(1, 60)))
+    assert pinned <= set(prog._pinned) and len(prog._pinned) == len(pinned)
+    assert len(prog._packed) <= PACKED_MAX
+
+
+def test_an_lqr_that_has_no_gain_is_refused_before_anything_changes():
+    """Review finding: the Riccati solution was deferred to the compile, after the swap."""
+    sim = _lqr_sim()
+    before = (sim.controller, sim.structure)
+    with pytest.raises(ConfigError, match="no LQR gain stabilises"):
+        sim.set_plant_params({"b1": 0.0, "b2": 0.0, "a11": 1.0})  # unstabilisable
+    assert (sim.controller, sim.structure) == before

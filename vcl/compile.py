@@ -42,12 +42,12 @@ __all__ = ["Layout", "StepProgram", "compile_program", "chunk_shapes", "BLOW_UP"
 #: A state beyond this magnitude counts as a diverging run.
 BLOW_UP = 1e9
 
-#: Packed (period-long) functions kept per compiled program, least recently used dropped. The
-#: engine's chunks come in a fixed set of shapes (`vcl.engine.chunk_length`: 13 at the
-#: defaults, each with and without the left limits of a jumping signal), so this bound is a
-#: safety net; each packed function of the DC motor costs some
-#: 0.4 MB.
-PACKED_MAX = 48
+#: Packed (period-long) functions kept per compiled program beyond the fully varying ones that
+#: `StepProgram.warm` pins (13 chunk shapes at the defaults, each with and without the left
+#: limits of a jumping signal), least recently used dropped: the variants for a particular
+#: pattern of constant rows are an optimisation, bounded here. A packed function of the DC
+#: motor costs some 0.4 MB.
+PACKED_MAX = 32
 
 
 def chunk_shapes(period: int, every: int) -> list[tuple[int, tuple[int, int]]]:
@@ -107,6 +107,10 @@ class StepProgram:
     c: tuple[float, ...]
     _repeats: dict[int, ca.Function] = field(default_factory=dict)
     _packed: OrderedDict[tuple, ca.Function] = field(default_factory=OrderedDict)
+    #: The fully varying variants built by `warm`: the fallback of every chunk, never evicted.
+    _pinned: dict[tuple, ca.Function] = field(default_factory=dict)
+    #: Keys the background packer is building (each is submitted once).
+    _in_flight: set[tuple] = field(default_factory=set)
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
     @property
@@ -129,9 +133,14 @@ class StepProgram:
         the variant every chunk can fall back on."""
         every = (True,) * self.layout.width
         # A plant with dead time runs every chunk in full (`run`): its record comes later.
-        for key in dict.fromkeys((n, None if self.layout.delayed else rec) for n, rec in shapes):
-            self._packed_fn(key[0], every, key[1])
-            self._packed_fn(key[0], every, key[1], every)  # a chunk where a signal jumps
+        for n, rec in dict.fromkeys((n, None if self.layout.delayed else rec)
+                                    for n, rec in shapes):
+            for jumps in ((), every):  # without and with a signal that jumps at a step's end
+                key = (n, every, rec, jumps)
+                if key not in self._pinned:
+                    fn = self._ready(*key) or self._pack(*key)
+                    with self._lock:
+                        self._pinned[key] = fn
 
     def repeated(self, n: int) -> ca.Function:
         """``n`` steps: (z0, t (1, n), S (W*stages, n), p, bias) -> (z (nz, n), rec (nu+ny, n))."""
@@ -200,7 +209,12 @@ class StepProgram:
             if fallback is None:
                 fn = self._packed_fn(n, varying, record, jumps)
             else:
-                _BACKGROUND.submit(self._packed_fn, n, varying, record, jumps)
+                key = (n, varying, record, jumps)
+                with self._lock:
+                    submit = key not in self._in_flight
+                    self._in_flight.add(key)
+                if submit:
+                    _BACKGROUND.submit(self._pack_in_background, key)
                 fn, varying, jumps = fallback, every, jumps_all
         rows = np.array(varying)
         # Each argument crossing into CasADi has a fixed cost larger than the arithmetic of a
@@ -214,19 +228,24 @@ class StepProgram:
                jumps: tuple[bool, ...] = ()) -> ca.Function | None:
         key = (n, varying, record, jumps)
         with self._lock:
-            fn = self._packed.get(key)
-            if fn is not None:
+            fn = self._pinned.get(key) or self._packed.get(key)
+            if key in self._packed:
                 self._packed.move_to_end(key)
             return fn
 
+    def _pack_in_background(self, key: tuple) -> None:
+        try:
+            self._packed_fn(*key)
+        finally:
+            with self._lock:
+                self._in_flight.discard(key)
+
     def _packed_fn(self, n: int, varying: tuple[bool, ...], record: tuple[int, int] | None,
                    jumps: tuple[bool, ...] = ()) -> ca.Function:
+        fn = self._ready(n, varying, record, jumps)
+        if fn is not None:
+            return fn
         key = (n, varying, record, jumps)
-        with self._lock:
-            fn = self._packed.get(key)
-            if fn is not None:
-                self._packed.move_to_end(key)
-                return fn
         fn = self._pack(n, varying, record, jumps)
         with self._lock:
             self._packed[key] = fn

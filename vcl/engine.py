@@ -342,6 +342,7 @@ class Simulation:
         self.u_hold = np.array([self.bias[v.name] for v in self.plant.inputs], dtype=float)
         self._delay = _Delay()
         self._next_sample = 0
+        self._pending: np.ndarray | None = None  # an overrun sample's late result
 
     @staticmethod
     def _nxc(controller: Controller) -> int:
@@ -476,8 +477,10 @@ class Simulation:
         """One sample of a sampled controller; the MVs to hold until the next.
 
         A sample whose computation takes longer than the sample time (in wall time, as a real
-        controller would have it) is an overrun: it is counted, and its result is applied one
-        sample late, holding the last MV meanwhile, as a real controller's output would be.
+        controller would have it) is an overrun: it is counted and the last MV is held, as a
+        real controller's output would be; its late result is applied at the next sample only
+        if that one is late too (an on-time result is fresher and wins). Overruns depend on the
+        machine's load, so a run with overruns is not reproducible, and the export says so.
         """
         ctrl = self.controller
         sig = self.controller_signals(preview=ctrl.preview)
@@ -492,7 +495,7 @@ class Simulation:
             raise Diverged(f"t = {self.t:.4g} s: the controller {ctrl.name} "
                            "returned a non-finite output")
         u = self.u_hold.copy()
-        pending, self._pending = getattr(self, "_pending", None), None
+        pending, self._pending = self._pending, None
         if took > ctrl.sample_time(ctrl.params):
             count, worst = self.overruns
             self.overruns = (count + 1, max(worst, took))
@@ -675,6 +678,11 @@ class Simulation:
 
     def set_controller_params(self, values: Mapping[str, float]) -> None:
         checked = self._check(self.controller.parameters, values, "controller")
+        # A value given again unchanged (an action's result names the scheme) changes nothing:
+        # it must not rebuild the controller.
+        checked = {k: v for k, v in checked.items() if v != self.controller.params.get(k)}
+        if not checked:
+            return
         structural = any(not p.live and p.name in checked for p in self.controller.parameters)
         self._check_relations(type(self.controller), dict(self.controller.params, **checked),
                               "controller")
@@ -769,9 +777,9 @@ class Simulation:
             except ConfigError:
                 self.plant = old
                 raise
-            if ctrl.nx == self.controller.nx:
+            if ctrl.nx == self.controller.nx and not ctrl.follows_plant:
                 self.controller = ctrl
-            else:  # the controller's size follows the plant: take over afresh
+            else:  # the controller's law or size follows the plant: take over afresh
                 self.plant = old
                 self._swap_controller_for(new, ctrl)
             return

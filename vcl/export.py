@@ -71,7 +71,16 @@ def header_lines(sim: Simulation, now: datetime | None = None) -> list[str]:
             lines.append(f"# {where} parameter: {par.name} = {_num(values[par.name])}{unit}{note}")
     loop = "closed loop" if sim.mode == "auto" else "open loop"
     lines.append(f"# mode: {sim.mode} ({loop})")
-    lines.append("# pairing: " + ", ".join(f"{mv} -> {pv}" for mv, pv in sim.loops))
+    st_ = sim.structure
+    if st_.square:
+        lines.append("# pairing: " + ", ".join(f"{mv} -> {pv}" for mv, pv in sim.loops))
+    else:
+        lines.append(f"# structure: MVs {', '.join(st_.mvs)}; CVs {', '.join(st_.cvs)}")
+    count, worst = sim.overruns
+    if count:
+        lines.append(f"# controller overruns: {count} samples took longer than the sample time "
+                     f"(worst {_num(worst)} s); the last MV was held at each, so this run "
+                     "depends on the machine's load")
     lines.append("# bias: " + ", ".join(f"{k} = {_num(v)}" for k, v in sim.bias.items()))
     for target, sig in sim.signals.items():
         lines.append(f"# signal {target}: {sig.describe()}")

@@ -42,6 +42,38 @@ def lower_priority() -> None:
         pass
 
 
+def _follow_parent() -> None:
+    """Initializer of an analysis process: lower its priority, and end it with its server.
+
+    A server that is killed (or stops before its pool is shut down) would otherwise leave its
+    analysis processes behind, each some 150 MB, for ever: Linux's parent-death signal ends
+    them with it, and a watchdog thread (where that signal is not available) notices the
+    parent has gone within a second.
+    """
+    import os
+    import signal
+    import threading
+
+    lower_priority()
+    parent = os.getppid()
+    try:
+        import ctypes
+
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):
+        pass
+
+    def watch() -> None:
+        import time
+
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os._exit(0)
+
+    threading.Thread(target=watch, name="vcl-parent-watch", daemon=True).start()
+
+
 def _warm() -> bool:
     """Import the analysis in a fresh worker before the first request needs it."""
     import vcl.analysis  # noqa: F401
@@ -73,7 +105,7 @@ class Workers:
             # spawn: a fork of a process running threads and an event loop is not safe.
             self._pool = ProcessPoolExecutor(self._processes,
                                              mp_context=multiprocessing.get_context("spawn"),
-                                             initializer=lower_priority)
+                                             initializer=_follow_parent)
             self._pool.submit(_warm)
         return self._pool
 

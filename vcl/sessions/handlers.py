@@ -207,7 +207,7 @@ async def _on_set_structure(session: Session, msg: Any) -> None:
     session.changed()
 
 def _on_set_setpoint(session: Session, msg: Any) -> None:
-    pvs = [pv for _, pv in session.sim.loops]
+    pvs = list(session.sim.structure.cvs)
     pv = msg.pv if msg.pv is not None else pvs[0]
     if pv not in pvs:
         raise ConfigError("pv", f"{pv!r} is not a process variable of a loop "
@@ -227,7 +227,7 @@ async def _on_history(session: Session, msg: Any) -> None:
 
 def _on_analyse(session: Session, msg: Any) -> None:
     if msg.pv is not None:
-        pvs = [pv for _, pv in session.sim.loops]
+        pvs = list(session.sim.structure.cvs)
         if msg.pv not in pvs:
             raise ConfigError("pv", f"{msg.pv!r} is not the process variable of a loop "
                               f"(loops: {', '.join(pvs)})")

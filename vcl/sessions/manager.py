@@ -71,6 +71,14 @@ class SessionManager:
         log.info("session %s created (%d open)", session.tag, len(self.sessions))
         return session
 
+    def warm_defaults(self) -> None:
+        """Compile the default structure, open and closed, with every chunk shape (in the
+        compile worker at start-up), so that the first sessions compile nothing on the loop."""
+        sim = Simulation(self._default("plant")(), self._default("controller")())
+        sim.prepare()
+        sim.set_mode("auto")
+        sim.prepare()
+
     def fast_budget(self, tick: float, own: float) -> float:
         """CPU seconds one "as fast as possible" session may use this tick: its own budget, or
         its even part of the server-wide share of a tick (``settings.fast_share``)."""

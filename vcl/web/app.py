@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -44,6 +45,11 @@ def create_app(settings: Settings | None = None, registry: Registry | None = Non
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         manager.workers.start()  # the analysis process imports while the first page loads
+        loop = asyncio.get_running_loop()
+        try:
+            await loop.run_in_executor(manager.workers.compiler, manager.warm_defaults)
+        except Exception as exc:  # noqa: BLE001 - a module that fails here fails in a session too
+            log.warning("warming the default structure failed: %r", exc)
         yield
         await manager.close()
 
