@@ -17,6 +17,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import multiprocessing
+import os
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
@@ -42,7 +43,7 @@ def lower_priority() -> None:
         pass
 
 
-def _follow_parent() -> None:
+def _follow_parent(server: int) -> None:
     """Initializer of an analysis process: lower its priority, and end it with its server.
 
     A server that is killed (or stops before its pool is shut down) would otherwise leave its
@@ -55,7 +56,7 @@ def _follow_parent() -> None:
     import threading
 
     lower_priority()
-    parent = os.getppid()
+    parent = server  # the server's pid, given at the pool's creation: it may be gone already
     try:
         import ctypes
 
@@ -105,7 +106,8 @@ class Workers:
             # spawn: a fork of a process running threads and an event loop is not safe.
             self._pool = ProcessPoolExecutor(self._processes,
                                              mp_context=multiprocessing.get_context("spawn"),
-                                             initializer=_follow_parent)
+                                             initializer=_follow_parent,
+                                             initargs=(os.getpid(),))
             self._pool.submit(_warm)
         return self._pool
 
