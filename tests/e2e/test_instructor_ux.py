@@ -77,7 +77,12 @@ def test_now_sets_the_start_to_the_simulated_time(lab_page):
     page.wait_for_function("() => (window.VCL.app.animation.values.t ?? 0) > 1.5")
     page.get_by_role("combobox", name="Kind", exact=True).select_option("ramp")
     button(page, "now").click()
-    page.wait_for_function("() => window.VCL.app.state.signals['mv:V'].start > 1.5")
+    # Choosing the kind already starts the ramp now (a late shape starts now); "now" sends the
+    # later instant: wait until the state holds what the box shows, not for the first answer.
+    page.wait_for_function(
+        "() => { const s = window.VCL.app.state.signals['mv:V'].start;"
+        " return s > 1.5 && Math.abs(s - Number(document.getElementById('gen-start').value))"
+        " < 1e-3; }")
     start = _state(page, "signals['mv:V'].start")
     assert float(spin(page, "Start").input_value()) == pytest.approx(start, abs=1e-3)
     assert "absolute simulated" in page.locator("#gen-hint").inner_text()

@@ -35,14 +35,20 @@ def test_the_y_axes_fit_the_visible_window_and_take_typed_limits(lab_page):
     type_value(page, "Bias", "100")
     run_for(page, 2.0, speed="10")
     type_value(page, "Bias", "3")
+    # The state that answers the change carries the time it applied at (an earlier state may
+    # still be the page's when the box is typed in).
+    page.wait_for_function("() => window.VCL.app.state.bias.V === 3")
     t_change = state(page, "t")
     # once the 10 s window holds only V = 3, the MV axis is about 3, not 0 ... 105
     page.wait_for_function("(t) => window.VCL.app.animation.values.t >= t", arg=t_change + 10.5)
     button(page, "Stop").click()
     page.wait_for_function("() => !window.VCL.app.state.running")
-    time.sleep(0.3)
-    lo, hi = chart_axis(page, "yaxis2")["range"]
-    assert 2 <= lo < 3 < hi <= 4, (lo, hi)
+
+    def fitted():
+        lo, hi = chart_axis(page, "yaxis2")["range"]
+        return 2 <= lo < 3 < hi <= 4
+
+    wait_until(fitted, what="the MV axis fits V = 3 (2 <= lo < 3 < hi <= 4)")
 
     # typed limits for one pane; the others stay automatic; the reset gives automatic back
     type_value(page, "MV y min", "-5")
