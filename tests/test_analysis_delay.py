@@ -63,7 +63,8 @@ def test_delayed_step_of_a_double_integral_controller():
     """A PI² loop (Kc + Ki1/s + Ki2/s², as a PID cannot be): the same solver, another structure."""
     import control
 
-    from vcl.analysis.loop import _delay_loop_step, error_feedback
+    from vcl.analysis.loop import _delay_loop_step
+    from vcl.controller import error_feedback
 
     K, tau, theta, kc, k1, k2 = 1.0, 10.0, 2.5, 3.0, 0.35, 0.053
     C = error_feedback(control.tf([kc, k1, k2], [1.0, 0.0, 0.0]), [0], 1)

@@ -31,8 +31,6 @@ import control
 import numpy as np
 import scipy.linalg
 
-from ..controller import error_feedback
-
 __all__ = ["LoopSystem", "PADE_ORDER", "build_loop", "element", "interconnect", "pade_ss",
            "visible_poles"]
 
@@ -58,8 +56,6 @@ def _selection(rows: list[int], n: int) -> np.ndarray:
     S[np.arange(len(rows)), rows] = 1.0
     return S
 
-
-__all__ += ["error_feedback"]  # re-exported: the analysis and the tests build it from here
 
 
 def interconnect(G: control.StateSpace, K: control.StateSpace, cv_rows: list[int],

@@ -48,16 +48,8 @@ def run(args: argparse.Namespace) -> int:
         corr["tau_i2"] = corr["tau_i1"]
     corr_itae = itae(args.scheme, args.K, args.tau, args.theta, start)
     if args.json:
-        print(json.dumps({
-            "controller": "pi2",
-            "plant": {"K": args.K, "tau": args.tau, "theta": args.theta},
-            "ratio": args.theta / args.tau,
-            "params": params,
-            "itae": best.itae,
-            "correlation": {"params": corr, "itae": corr_itae if corr_itae < 1e19 else None},
-            "nfev": best.nfev,
-            "seconds": best.seconds,
-        }))
+        _print_json(args, params, best.itae, corr, corr_itae if corr_itae < 1e19 else None,
+                    best.nfev, best.seconds)
         return 0
     print(f"PI² scheme {args.scheme} for K = {args.K:g}, tau = {args.tau:g} s, "
           f"theta = {args.theta:g} s (theta/tau = {args.theta / args.tau:.4g})")
@@ -78,17 +70,8 @@ def _belanger_luyben(args: argparse.Namespace) -> int:
     rule = belanger_luyben(args.K, args.tau, args.theta)
     params = {"scheme": 4, **rule}
     if args.json:
-        print(json.dumps({
-            "controller": "pi2",
-            "plant": {"K": args.K, "tau": args.tau, "theta": args.theta},
-            "ratio": args.theta / args.tau,
-            "params": params,
-            "itae": None,
-            "correlation": {"params": params, "itae": None},
-            "nfev": 0,
-            "seconds": 0.0,
-            "note": "Belanger-Luyben rule; the ITAE optimiser tunes schemes 1, 2 and 3",
-        }))
+        _print_json(args, params, None, params, None, 0, 0.0,
+                    note="Belanger-Luyben rule; the ITAE optimiser tunes schemes 1, 2 and 3")
         return 0
     print(f"PI² scheme 4 (Belanger-Luyben) for K = {args.K:g}, tau = {args.tau:g} s, "
           f"theta = {args.theta:g} s (theta/tau = {args.theta / args.tau:.4g})")
@@ -96,3 +79,19 @@ def _belanger_luyben(args: argparse.Namespace) -> int:
     for name, value in rule.items():
         print(f"{name:14}{value:>14.6g}")
     return 0
+
+
+def _print_json(args: argparse.Namespace, params: dict, itae: float | None, corr: dict,
+                corr_itae: float | None, nfev: int, seconds: float, **extra: str) -> None:
+    """The one JSON object of ``vcl tune pi2 --json`` (its params feed ``vcl run --set``)."""
+    print(json.dumps({
+        "controller": "pi2",
+        "plant": {"K": args.K, "tau": args.tau, "theta": args.theta},
+        "ratio": args.theta / args.tau,
+        "params": params,
+        "itae": itae,
+        "correlation": {"params": corr, "itae": corr_itae},
+        "nfev": nfev,
+        "seconds": seconds,
+        **extra,
+    }))

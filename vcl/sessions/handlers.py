@@ -1,7 +1,7 @@
 """Inbound messages of a session: one handler per `vcl.protocol` message, chosen by `match`.
 
 A handler checks the instructor's locks, applies the change to the simulation (through the
-compile worker when it may need a new compiled structure, `_prepared`) and answers with the
+compile worker when it may need a new compiled structure, `prepared`) and answers with the
 state. Raising one of `vcl.sessions.errors.HANDLED_ERRORS` turns into an "error" message naming
 the field; nothing else changes.
 """
@@ -23,7 +23,7 @@ from .errors import Locked
 if TYPE_CHECKING:
     from .session import Session
 
-__all__ = ["handle", "PREPARING_NOTICE"]
+__all__ = ["handle", "prepared", "PREPARING_NOTICE"]
 
 #: Seconds a structural change may take before the page is told that the session is preparing.
 PREPARING_NOTICE = 0.1
@@ -79,7 +79,7 @@ async def handle(session: Session, msg: Any) -> None:
         case _:
             raise ConfigError("type", f"{msg.type!r} is not accepted at this point")
 
-async def _prepared(session: Session, what: str, change: Callable[[Simulation], None]) -> None:
+async def prepared(session: Session, what: str, change: Callable[[Simulation], None]) -> None:
     """Apply a change that may need a new compiled structure, compiling it off the loop.
 
     The change is first made on a copy in the compile worker, which compiles and warms the
@@ -128,7 +128,7 @@ async def _on_set_params(session: Session, msg: Any) -> None:
             sim.set_controller_params(msg.values)
 
     if _structural(session, msg.target, msg.values):
-        await _prepared(session, f"rebuilding the {msg.target}", change)
+        await prepared(session, f"rebuilding the {msg.target}", change)
     else:
         change(session.sim)
     session.changed()
@@ -170,7 +170,7 @@ async def _on_set_plant(session: Session, msg: Any) -> None:
         if lock is not None and sim.mode != lock:
             sim.set_mode(lock)
 
-    await _prepared(session, f"switching to the plant {cls.title or cls.name}", change)
+    await prepared(session, f"switching to the plant {cls.title or cls.name}", change)
     session.epoch += 1
     session.changed()
 
@@ -178,7 +178,7 @@ async def _on_set_controller(session: Session, msg: Any) -> None:
     _check_swap(session, "controller", session.manager.settings.locks.controller, msg.name)
     cls = session.manager.registry.controller(msg.name)
     if cls is not type(session.sim.controller):
-        await _prepared(session, f"switching to the controller {cls.title or cls.name}",
+        await prepared(session, f"switching to the controller {cls.title or cls.name}",
                              lambda sim: sim.set_controller(cls))
     session.changed()
 
@@ -187,7 +187,7 @@ async def _on_set_mode(session: Session, msg: Any) -> None:
     if lock is not None and msg.mode != lock:
         raise Locked("mode", f"the mode ({lock})")
     if msg.mode != session.sim.mode:
-        await _prepared(session, "closing the loop" if msg.mode == "auto" else
+        await prepared(session, "closing the loop" if msg.mode == "auto" else
                              "opening the loop", lambda sim: sim.set_mode(msg.mode))
     session.changed()
 
@@ -195,14 +195,14 @@ async def _on_set_pairing(session: Session, msg: Any) -> None:
     if session.manager.settings.locks.pairing:
         raise Locked("pairing", "the pairing")
     loops = tuple((mv, pv) for mv, pv in msg.pairing)
-    await _prepared(session, "re-pairing the loops", lambda sim: sim.set_pairing(loops))
+    await prepared(session, "re-pairing the loops", lambda sim: sim.set_pairing(loops))
     session.changed()
 
 async def _on_set_structure(session: Session, msg: Any) -> None:
     if session.manager.settings.locks.pairing:
         raise Locked("pairing", "the control structure")
     structure = ControlStructure(tuple(msg.mvs), tuple(msg.cvs))
-    await _prepared(session, "changing the control structure",
+    await prepared(session, "changing the control structure",
                          lambda sim: sim.set_structure(structure))
     session.changed()
 

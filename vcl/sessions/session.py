@@ -341,7 +341,9 @@ class Session:
         same = type(self.sim.controller) is type(ctrl) and type(self.sim.plant) is type(plant)
         if params and same:
             try:
-                self.sim.set_controller_params(params)
+                # Like any change that may rebuild the controller: compiled off the loop first.
+                await handlers.prepared(self, f"applying the result of {name}",
+                                        lambda sim: sim.set_controller_params(params))
                 applied = True
             except (ConfigError, ParameterError) as exc:
                 note = f"the result was not applied: {exc}"
