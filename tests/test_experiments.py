@@ -152,7 +152,7 @@ def fig36() -> dict[tuple[int, int], dict]:
 
 def test_experiment_11_tunings_are_those_of_the_lab():
     text = " ".join(_text("11_scheme3_versus_belanger_luyben").split())
-    from vcl.tuning.correlations import correlation
+    from vcl.controllers.pi2.correlations import correlation
 
     quoted = {1: ("$K_c = 1.08$", "$\\tau_i = 23.2$ s", "$K_c = 0.49$", "$\\tau'_1 = 88$ s",
                   "$\\tau'_2 = 30976$ s²"),
@@ -199,9 +199,10 @@ def test_experiment_11_durations_and_sizes(fig36):
 
 
 def test_experiment_10_pi_offset_and_pi2_tunings():
+    from vcl.controllers.pi2.correlations import correlation
+    from vcl.controllers.pi2.itae import optimise
+
     from tests._delay_loop import fopdt_pi2, itae, ramp_error, series_to_parallel
-    from vcl.tuning.correlations import correlation
-    from vcl.tuning.itae import optimise
 
     text = " ".join(_text("10_pi_versus_pi2_ramp").split())
     K, tau, theta = 1.0, 10.0, 2.5

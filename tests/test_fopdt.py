@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from vcl.controllers.pi2.correlations import correlation
+from vcl.controllers.pi2.itae import RampITAE, to_scaled
 
 from tests._helpers import test_registry
 from vcl.engine import Simulation
 from vcl.signals import Signal
-from vcl.tuning.correlations import correlation
-from vcl.tuning.itae import RampITAE, to_scaled
 
 REG = test_registry()
 FOPDT, PID, PI2 = REG.plant("fopdt"), REG.controller("pid"), REG.controller("pi2")

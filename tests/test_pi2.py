@@ -6,12 +6,12 @@ from __future__ import annotations
 import control
 import numpy as np
 import pytest
+from vcl.controllers.pi2 import schemes
 
 from tests._helpers import test_registry
 from vcl.controller import Signals
 from vcl.engine import EngineSettings, Simulation
 from vcl.signals import Signal
-from vcl.tuning import schemes
 
 REG = test_registry()
 FOPDT, PID, PI2, MOTOR = (REG.plant("fopdt"), REG.controller("pid"), REG.controller("pi2"),

@@ -61,6 +61,53 @@ def test_a_second_module_with_a_taken_name_is_skipped(tmp_path):
     assert any("already registered" in p.message for p in reg.problems)
 
 
+def test_a_module_may_be_a_package_with_helpers_beside_it(tmp_path):
+    """An instructor's plant split over files: the package imports its helper relatively, and a
+    package that fails to import is a problem, with none of its submodules left behind."""
+    pkg = tmp_path / "lag"
+    pkg.mkdir()
+    (pkg / "gains.py").write_text("GAIN = 3.0\n")
+    (pkg / "__init__.py").write_text(textwrap.dedent('''
+        from vcl import Plant, Variable, register_plant
+
+        from .gains import GAIN
+
+        @register_plant
+        class Lag(Plant):
+            name = "lag_pkg"
+            title = "A lag in a package"
+            doc = "x"
+            states = (Variable("x", "x", "", "#000000", "state"),)
+            inputs = (Variable("u", "u", "", "#000000", "mv"),)
+            outputs = (Variable("x", "x", "", "#000000", "pv"),)
+            pairings = {"u": ("x",)}
+
+            def f(self, t, x, u, d, p):
+                return [GAIN * u[0] - x[0]]
+    '''))
+    bad = tmp_path / "bad_pkg"
+    bad.mkdir()
+    (bad / "helper.py").write_text("X = 1\n")
+    (bad / "__init__.py").write_text("from .helper import X\nraise RuntimeError('no')\n")
+    (tmp_path / "not_a_module").mkdir()  # a folder without __init__.py is not one
+    reg = Registry.discover([tmp_path], entry_points=False)
+    assert reg.plants["lag_pkg"]().f(0, [0.0], [1.0], [], {}) == [3.0]
+    problems = {p.origin.rsplit("/", 1)[-1]: p.message for p in reg.problems}
+    assert "RuntimeError: no" in problems["bad_pkg"]
+    assert "not_a_module" not in problems
+    assert not [m for m in sys.modules if m.endswith(".bad_pkg.helper")]
+
+
+def test_builtin_packages_import_under_their_installed_names():
+    """controllers/pi2/ is `vcl.controllers.pi2` from a checkout as when installed, so its
+    tuning has one module whoever imports it first (the registry or a test)."""
+    import vcl.controllers.pi2.itae as itae
+
+    reg = Registry.discover(entry_points=False)
+    assert reg.controllers["pi2"].__module__ == "vcl.controllers.pi2"
+    assert sys.modules["vcl.controllers.pi2"].itae is itae
+
+
 def test_unknown_names_suggest_the_closest():
     reg = Registry.discover(entry_points=False)
     with pytest.raises(UnknownModule, match="did you mean 'dc_motor'"):

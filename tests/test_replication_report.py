@@ -61,7 +61,7 @@ def test_schemes_compared_as_the_data_show():
 
 
 def test_scheme1_start_is_named_for_what_it_is():
-    from vcl.tuning.replicate import seed_start
+    from vcl.controllers.pi2.replicate import seed_start
 
     text = _readme()
     kc, k1, k2 = printed_row(2, 0.5)  # scheme 2's row written as scheme 1, by hand

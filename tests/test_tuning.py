@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from vcl.controllers.pi2.correlations import REGENERATED, correlation
+from vcl.controllers.pi2.itae import RampITAE, optimise, to_scaled
+from vcl.controllers.pi2.replicate import Point, fit, ratios
 
 from tests._delay_loop import exact_phase_margin, printed_row
 from tests._helpers import test_registry
-from vcl.tuning.correlations import REGENERATED, correlation
-from vcl.tuning.itae import RampITAE, optimise, to_scaled
-from vcl.tuning.replicate import Point, fit, ratios
 
 REG = test_registry()
 
@@ -113,7 +113,7 @@ def test_replicate_writes_to_replication_pi2_when_no_out_is_given(capsys):
 def _exact_root(K, tau, theta, values, scheme, s0):
     """A root of the exact characteristic quasi-polynomial of the FOPDT loop, by Newton from s0:
     s²(tau s + 1) + K e^(-theta s)(Kc s² + Ki1 s + Ki2) = 0 (no Padé approximation)."""
-    from vcl.tuning.schemes import scheme1_gains
+    from vcl.controllers.pi2.schemes import scheme1_gains
 
     g = scheme1_gains(scheme, values)
     s = complex(s0)
@@ -140,7 +140,7 @@ def _dominant(poles):
 def test_belanger_luyben_on_figure_3_6_plants_is_slow_not_unstable(K, tau, theta):
     """The theta ~ tau plant of the issue: stable (the exact delay's dominant root is in the left
     half plane, time constant 528 s), so the message says slow, never unstable."""
-    from vcl.tuning.verdict import closed_loop_poles, ramp_verdict
+    from vcl.controllers.pi2.verdict import closed_loop_poles, ramp_verdict
 
     values = correlation(4, K, tau, theta)
     s = _exact_root(K, tau, theta, values, 4, _dominant(closed_loop_poles(4, K, tau, theta,
@@ -159,7 +159,7 @@ def test_belanger_luyben_on_figure_3_6_plants_is_slow_not_unstable(K, tau, theta
 def test_an_unstable_loop_is_called_unstable():
     # Scheme 3 with three times Table 3-1's gain on K 1, tau 10, theta 10: the exact
     # quasi-polynomial has a root in the right half plane.
-    from vcl.tuning.verdict import closed_loop_poles, ramp_verdict
+    from vcl.controllers.pi2.verdict import closed_loop_poles, ramp_verdict
 
     values = correlation(3, 1.0, 10.0, 10.0)
     values["Kc"] *= 3
@@ -171,7 +171,7 @@ def test_an_unstable_loop_is_called_unstable():
 
 
 def test_table_3_1_on_the_theta_near_tau_plant_settles():
-    from vcl.tuning.verdict import ramp_verdict
+    from vcl.controllers.pi2.verdict import ramp_verdict
 
     assert ramp_verdict(3, 1.0, 10.0, 10.0, correlation(3, 1.0, 10.0, 10.0)).kind == "settled"
 
@@ -189,9 +189,8 @@ def test_printed_scheme1_rows_lose_the_loop_from_0_384():
     """Where the literal rows go unstable: the exact phase margin crosses 0 at theta/tau = 0.3841,
     and the roots of the exact quasi-polynomial cross the imaginary axis there."""
     from scipy.optimize import brentq
-
-    from vcl.tuning.correlations import PRINTED_SCHEME1_UNSTABLE_FROM
-    from vcl.tuning.verdict import closed_loop_poles
+    from vcl.controllers.pi2.correlations import PRINTED_SCHEME1_UNSTABLE_FROM
+    from vcl.controllers.pi2.verdict import closed_loop_poles
 
     critical = brentq(_exact_phase_margin, 0.3, 0.5, xtol=1e-6)
     assert critical == pytest.approx(0.3841, abs=2e-4)
@@ -210,8 +209,9 @@ def test_printed_scheme1_rows_lose_the_loop_from_0_384():
 def test_printed_scheme1_rows_ring_but_settle_on_experiment_10s_plant():
     """theta/tau = 0.25: stable, the ramp followed, an ITAE 13.9 times the optimum (the ITAE of
     both tunings from an independent method-of-steps simulation, not the lab's)."""
+    from vcl.controllers.pi2.verdict import ramp_verdict
+
     from tests._delay_loop import fopdt_pi2, itae, ramp_error
-    from vcl.tuning.verdict import ramp_verdict
 
     K, tau, theta = 1.0, 10.0, 2.5
     printed = correlation(1, K, tau, theta, printed=True)
@@ -223,7 +223,7 @@ def test_printed_scheme1_rows_ring_but_settle_on_experiment_10s_plant():
     # It rings: the error changes sign again and again within tf, and the dominant exact root
     # (damping 0.20, period 48 s) is lightly damped.
     assert np.count_nonzero(np.diff(np.sign(e_printed[t > 5])) != 0) >= 5
-    from vcl.tuning.verdict import closed_loop_poles
+    from vcl.controllers.pi2.verdict import closed_loop_poles
 
     s = _exact_root(K, tau, theta, printed, 1,
                     _dominant(closed_loop_poles(1, K, tau, theta, printed)))
@@ -235,9 +235,10 @@ def test_printed_scheme1_rows_ring_but_settle_on_experiment_10s_plant():
 
 
 def test_texts_describe_the_printed_scheme1_rows_as_they_behave():
+    from vcl.controllers.pi2 import correlations
+
     import controllers.pi2 as pi2
     from vcl.docs_render import experiments_dir
-    from vcl.tuning import correlations
 
     plant = REG.plant("fopdt")({"K": 1.0, "tau": 10.0, "theta": 2.5})
     message = REG.controller("pi2")({"scheme": 1}).run_action("tune_fopdt", plant,

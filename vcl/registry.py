@@ -150,34 +150,56 @@ class Registry:
             self.add(cls, origin)
         return len(found)
 
-    def load_file(self, path: Path) -> None:
+    def load_file(self, path: Path, modname: str | None = None) -> None:
+        """Import one module, a ``*.py`` file or a package folder, and register its classes.
+
+        ``modname`` is a built-in's importable name (imported once per process); an
+        instructor's module gets a name of its own (``vcl_modules_<hash>.<stem>``), so two
+        folders may hold modules of the same name, and is imported afresh on each discovery.
+        """
         origin = str(path)
-        digest = hashlib.sha1(str(path.parent.resolve()).encode()).hexdigest()[:8]
-        modname = f"vcl_modules_{digest}.{path.stem}"
+        builtin = modname is not None
+        if modname is None:
+            digest = hashlib.sha1(str(path.parent.resolve()).encode()).hexdigest()[:8]
+            modname = f"vcl_modules_{digest}.{path.stem}"
+        package = path.is_dir()
         try:
-            spec = importlib.util.spec_from_file_location(modname, path)
-            if spec is None or spec.loader is None:
-                raise ImportError("not a Python module")
-            module = importlib.util.module_from_spec(spec)
-            sys.modules[modname] = module
-            spec.loader.exec_module(module)
+            if builtin:  # importable (vcl.controllers.pi2), once per process
+                module = importlib.import_module(modname)
+            else:
+                spec = importlib.util.spec_from_file_location(
+                    modname, path / "__init__.py" if package else path,
+                    submodule_search_locations=[str(path)] if package else None)
+                if spec is None or spec.loader is None:
+                    raise ImportError("not a Python module")
+                module = importlib.util.module_from_spec(spec)
+                sys.modules[modname] = module
+                spec.loader.exec_module(module)
         except (Exception, SystemExit):  # a plugin's sys.exit() must not stop the server either
-            sys.modules.pop(modname, None)
+            for name in [n for n in sys.modules if n == modname or n.startswith(modname + ".")]:
+                sys.modules.pop(name, None)
             last = traceback.format_exc().strip().splitlines()[-1]
             self._problem(origin, f"failed to import: {last}")
             return
         if not self.load_module(module, origin):
             log.debug("%s registers nothing", origin)
 
-    def load_folder(self, folder: Path | str) -> None:
-        """Load every ``*.py`` in ``folder`` (names starting with ``_`` are helpers, skipped)."""
+    def load_folder(self, folder: Path | str, package: str | None = None) -> None:
+        """Load every module in ``folder``: each ``*.py`` and each package folder (one with an
+        ``__init__.py``); names starting with ``_`` are helpers, skipped.
+
+        ``package`` is the importable package the folder is (``vcl.controllers`` for the
+        built-ins), so a built-in has one name whether the registry or a test imports it.
+        """
         folder = Path(folder)
         if not folder.is_dir():
             self._problem(str(folder), "plugin folder not found")
             return
-        for path in sorted(folder.glob("*.py")):
+        modules = [p for p in folder.glob("*.py")]
+        modules += [p for p in folder.iterdir() if (p / "__init__.py").is_file()]
+        for path in sorted(modules, key=lambda p: p.stem):
             if not path.name.startswith("_"):
-                self.load_file(path)
+                self.load_file(path, f"{package}.{path.stem}" if package else None)
 
     def load_entry_points(self) -> None:
         for kind, group in GROUPS.items():
@@ -204,7 +226,7 @@ class Registry:
         """Built-ins, then entry points, then the given plugin folders."""
         reg = cls()
         for folder in builtin_folders():
-            reg.load_folder(folder)
+            reg.load_folder(folder, f"vcl.{folder.name}")
         if entry_points:
             reg.load_entry_points()
         for folder in plugins:

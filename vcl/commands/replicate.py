@@ -34,7 +34,7 @@ def out_dir(args: argparse.Namespace) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..tuning.replicate import run_sweep, write_report
+    from ..controllers.pi2.replicate import run_sweep, write_report
 
     if args.points < 2:
         print("vcl replicate: --points must be at least 2", file=sys.stderr)

@@ -29,8 +29,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..tuning.correlations import correlation
-    from ..tuning.itae import itae, optimise
+    from ..controllers.pi2.correlations import correlation
+    from ..controllers.pi2.itae import itae, optimise
 
     try:
         if args.tau <= 0:
@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _belanger_luyben(args: argparse.Namespace) -> int:
     """Scheme 4: the Belanger-Luyben rule (no ITAE optimum: the optimiser tunes schemes 1-3)."""
-    from ..tuning.correlations import belanger_luyben
+    from ..controllers.pi2.correlations import belanger_luyben
 
     rule = belanger_luyben(args.K, args.tau, args.theta)
     params = {"scheme": 4, **rule}

@@ -2,7 +2,7 @@
 
 The seed (3.2, B.1) optimised the ramp ITAE on a grid of K, tau and theta and fitted, for each
 scheme, ``log(value) = log(a) + b log(theta/tau)`` by least squares, the gain in two pieces split
-at theta/tau = 1. Because the scaled loop depends on theta/tau only (see `vcl.tuning.itae`), one
+at theta/tau = 1. Because the scaled loop depends on theta/tau only (see `itae`), one
 optimisation per ratio (K = tau = 1) gives the same points as the seed's whole grid.
 
 `run_sweep` spreads the optimisations over all cores and shows a progress bar; `fit` does the
