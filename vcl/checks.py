@@ -111,10 +111,12 @@ def check_plant(cls: type[Plant]) -> None:
     fn = ca.Function("fh", [t, x, u, d, *p.values()], [dx, y, g])
     x0 = np.asarray(plant.x0(), dtype=float)
     _require(x0.shape == (len(plant.states),), "x0 has the wrong length")
-    vals = fn(0.0, x0, np.zeros(len(plant.inputs)), np.zeros(len(plant.disturbances)),
-              *plant.param_vector())
+    u0 = np.asarray(plant.u0(), dtype=float)
+    _require(u0.shape == (len(plant.inputs),) and bool(np.all(np.isfinite(u0))),
+             "u0 must give one finite value per input")
+    vals = fn(0.0, x0, u0, np.zeros(len(plant.disturbances)), *plant.param_vector())
     _require(all(np.all(np.isfinite(np.asarray(v))) for v in vals),
-             "f, h or derive is not finite at x0 with the default parameters")
+             "f, h or derive is not finite at x0, u0 with the default parameters")
     same = {s.name for s in plant.states} & out_names
     if same:
         ys = np.asarray(vals[1]).ravel()

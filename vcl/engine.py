@@ -330,9 +330,10 @@ class Simulation:
         self.signals = {}
         for cv in self.structure.cvs:
             self.signals[f"setpoint:{cv}"] = old.get(f"setpoint:{cv}", Signal())
-        for mv in self.plant.inputs:
+        u0 = np.asarray(self.plant.u0(), dtype=float).ravel()
+        for m, mv in enumerate(self.plant.inputs):
             self.signals[f"mv:{mv.name}"] = old.get(f"mv:{mv.name}", Signal())
-            self.bias.setdefault(mv.name, 0.0)
+            self.bias.setdefault(mv.name, float(u0[m]) if m < u0.size else 0.0)
         for dv in self.plant.disturbances:
             self.signals[f"disturbance:{dv.name}"] = old.get(f"disturbance:{dv.name}", Signal())
 

@@ -115,6 +115,13 @@ class Plant:
         """Initial state for the current parameters (zeros by default)."""
         return np.zeros(len(self.states))
 
+    def u0(self) -> np.ndarray:
+        """The MVs at the start, Manual's first bias (zeros by default).
+
+        A plant in absolute units (a reactor's coolant temperature in K) starts at its
+        operating point instead of at 0."""
+        return np.zeros(len(self.inputs))
+
     def dead_time(self, p: Mapping[str, float]) -> float:
         """Input dead time in seconds applied to every manipulated variable (0: none)."""
         return 0.0
