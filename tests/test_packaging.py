@@ -31,6 +31,8 @@ def test_every_asset_beside_the_modules_is_package_data():
             if not f.is_file() or "__pycache__" in f.parts or f.suffix == ".pyc":
                 continue
             rel = f.relative_to(folder).as_posix()
-            if not any(fnmatch.fnmatch(rel, pat) or pat == "**/*" for pat in patterns):
+            # setuptools' "**/" also matches no folder at all (pid.py as pi2/itae.py).
+            if not any(fnmatch.fnmatch(rel, pat) or fnmatch.fnmatch(rel, pat.removeprefix("**/"))
+                       for pat in patterns):
                 missing.append(f"{pkg}: {rel}")
     assert not missing, f"not shipped by a plain install: {missing}"
