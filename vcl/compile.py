@@ -301,8 +301,10 @@ class StepProgram:
         zfull = ca.horzcat(z0, zs)
         z_rec = zfull[:, sel]
         r_rec = rec[:, sel]
-        # NaN and Inf propagate through the sum; the peak bounds the magnitude.
-        total = ca.sum1(ca.sum2(ca.fabs(zs))) + ca.sum1(ca.sum2(ca.fabs(rec)))
+        # NaN and Inf propagate through the sum; the peak bounds the magnitude. Only the
+        # recorded rows enter it: the derived outputs of the steps in between (a swarm's
+        # pairwise distances) are then never computed (a non-finite MV reaches the state).
+        total = ca.sum1(ca.sum2(ca.fabs(zs))) + ca.sum1(ca.sum2(ca.fabs(r_rec)))
         peak = ca.mmax(ca.fabs(zs))
         out = ca.vertcat(zs[:, -1], ca.vec(z_rec), ca.vec(r_rec), total, peak)
         return ca.Function(f"recorded{n}", [arg], [out]).expand()

@@ -1,0 +1,72 @@
+"""Derived outputs are computed at the recorded steps only (a swarm's pairwise distances cost
+one evaluation per record interval, not one per step)."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from vcl import Parameter, Plant, Variable
+from vcl.compile import compile_program
+from vcl.controller import ControlStructure
+from vcl.engine import EngineSettings, Simulation
+from vcl.registry import Registry
+
+REG = Registry.discover()
+
+
+class Heavy(Plant):
+    """One lag whose derived output costs many instructions (``heavy`` of them) per step."""
+
+    name, title, doc = "heavy", "Heavy", "A lag with an expensive derived output."
+    parameters = (Parameter("heavy", "heavy", "", 0, 0, 1, "Derived output on", live=False,
+                            kind="int"),)
+    states = (Variable("y", "y", "", "#1f77b4", "state"),)
+    inputs = (Variable("u", "u", "", "#d62728", "mv"),)
+    outputs = (Variable("y", "y", "", "#1f77b4", "pv"),)
+    pairings = {"u": ("y",)}
+
+    def build(self):
+        self.derived = ((Variable("g", "g", "", "#2ca02c", "derived"),)
+                        if self.params["heavy"] else ())
+
+    def f(self, t, x, u, d, p):
+        return [u[0] - x[0]]
+
+    def derive(self, t, x, u, d, p):
+        g = x[0]
+        for k in range(200):  # 200 dependent operations nothing else needs
+            g = ca.sin(g + k)
+        return [g]
+
+
+def _instructions(heavy: int, n: int, every: int) -> int:
+    plant = Heavy({"heavy": heavy})
+    ctrl = REG.controller("pid")(plant=plant,
+                                 structure=ControlStructure.from_pairs(plant.default_pairing()))
+    st = EngineSettings()
+    prog = compile_program(plant, ctrl, (0,), (0,), auto=True, delayed=False, dt=st.dt,
+                           table=st.table)
+    width = prog.layout.width
+    fn = prog._pack(n, (True,) * width, (0, every))
+    return fn.n_instructions()
+
+
+def test_derived_outputs_cost_only_at_recorded_steps():
+    n, every = 50, 10
+    extra = _instructions(1, n, every) - _instructions(0, n, every)
+    # 5 recorded steps of 400 operations (an addition and a sine 200 times); computed at all
+    # 50 steps it would be 20 000.
+    assert 5 * 400 <= extra < 2 * 5 * 400
+
+
+def test_the_recorded_derived_values_are_right():
+    sim = Simulation(Heavy({"heavy": 1}), REG.controller("pid")())
+    sim.set_bias("u", 1.0)
+    sim.advance(100)
+    cols, data = sim.history.table()
+    y, g = data[:, cols.index("y")], data[:, cols.index("g")]
+    ref = y.copy()
+    for k in range(200):
+        ref = np.sin(ref + k)
+    assert np.allclose(g, ref, atol=1e-12)
