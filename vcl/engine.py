@@ -440,8 +440,12 @@ class Simulation:
                        t=t)
 
     # ------------------------------------------------------------------ advancing
-    def advance(self, n_steps: int) -> np.ndarray:
+    def advance(self, n_steps: int, *, until_sample: bool = False) -> np.ndarray:
         """Advance ``n_steps`` RK steps; return the rows recorded on the way (k, columns).
+
+        A sampled controller's samples are computed on the way, unless ``until_sample``: then
+        the advance stops where a sample is due (`sample_due`), for the caller to compute it
+        elsewhere (`sample_signals`, `apply_sample`: the server does it in a worker).
 
         Raises `Diverged` when a value becomes non-finite or explodes; the state and the history
         are then those before the offending chunk.
@@ -456,11 +460,10 @@ class Simulation:
                 # Delayed inputs must come from history already computed.
                 n = min(n, max(1, int(theta / st.dt + 1e-9)))
             if self._sampled_auto():
-                ts_steps = max(1, round(self.controller.sample_time(self.controller.params)
-                                        / st.dt))
-                if self.k >= self._next_sample:
-                    self.u_hold = self._controller_sample()
-                    self._next_sample = self.k + ts_steps
+                if self.sample_due():
+                    if until_sample:
+                        break
+                    self._controller_sample()
                 n = min(n, self._next_sample - self.k)
             n = chunk_length(self.k, n, st.record_every)
             try:
@@ -474,20 +477,35 @@ class Simulation:
             left -= n
         return np.concatenate(rows) if rows else np.empty((0, len(self.history.columns)))
 
-    def _controller_sample(self) -> np.ndarray:
-        """One sample of a sampled controller; the MVs to hold until the next.
+    def sample_due(self) -> bool:
+        """Whether a sampled controller in Auto must give its next MVs before the next step."""
+        return self._sampled_auto() and self.k >= self._next_sample
+
+    def sample_signals(self) -> Signals:
+        """What a sampled controller's `step` is given at the present sample."""
+        return self.controller_signals(preview=self.controller.preview)
+
+    def _controller_sample(self) -> None:
+        """One sample of a sampled controller, computed here (see `apply_sample`)."""
+        sig = self.sample_signals()
+        started = time.perf_counter()
+        uc = self.controller.step(sig)
+        self.apply_sample(uc, time.perf_counter() - started)
+
+    def apply_sample(self, uc: object, took: float) -> None:
+        """Apply a sample's MVs ``uc``, computed in ``took`` seconds of wall time, and hold them
+        until the next sample.
 
         A sample whose computation takes longer than the sample time (in wall time, as a real
         controller would have it) is an overrun: it is counted and the last MV is held, as a
         real controller's output would be; its late result is applied at the next sample only
         if that one is late too (an on-time result is fresher and wins). Overruns depend on the
         machine's load, so a run with overruns is not reproducible, and the export says so.
+
+        Raises `Diverged` when ``uc`` has the wrong size or is not finite.
         """
         ctrl = self.controller
-        sig = self.controller_signals(preview=ctrl.preview)
-        started = time.perf_counter()
-        uc = np.asarray(ctrl.step(sig), dtype=float).ravel()
-        took = time.perf_counter() - started
+        uc = np.asarray(uc, dtype=float).ravel()
         w = self.wiring()
         if uc.shape != (len(w.mv_idx),):
             raise Diverged(f"t = {self.t:.4g} s: the controller {ctrl.name} returned "
@@ -497,13 +515,15 @@ class Simulation:
                            "returned a non-finite output")
         u = self.u_hold.copy()
         pending, self._pending = self._pending, None
-        if took > ctrl.sample_time(ctrl.params):
+        ts = ctrl.sample_time(ctrl.params)
+        if took > ts:
             count, worst = self.overruns
             self.overruns = (count + 1, max(worst, took))
             self._pending = uc
             uc = pending if pending is not None else u[list(w.mv_idx)]
         u[list(w.mv_idx)] = uc
-        return u
+        self.u_hold = u
+        self._next_sample = self.k + max(1, round(ts / self._settings.dt))
 
     def _chunk(self, n: int) -> np.ndarray:
         w = self.wiring()

@@ -72,6 +72,10 @@ class Settings(BaseSettings):
         The share of each 50 ms tick that all the "as fast as possible" sessions of a process
         may use together (they split it evenly), so that however many run at top speed, the
         real-time sessions keep the rest.
+    step_budget
+        Wall-clock seconds a sampled controller's sample (an MPC's QP) may take on the event
+        loop: a controller whose samples take longer computes them in a worker thread, so that
+        no other session waits for it (`vcl.sessions.pacer.Sampler`).
     max_sessions
         Sessions (connected or in their grace period) one process accepts. With the engine's
         history limit (`vcl.engine.EngineSettings.max_cells`: 7.2 million numbers, 58 MB, two
@@ -109,6 +113,7 @@ class Settings(BaseSettings):
     send_queue_bytes: int = Field(512 * 1024, ge=16 * 1024)
     tick_budget: float = Field(0.02, gt=0)
     fast_share: float = Field(0.3, gt=0, le=1)
+    step_budget: float = Field(0.001, gt=0)
     max_sessions: int = Field(300, ge=1)
     analysis_processes: int = Field(1, ge=0, le=64)
     evict_after: float = Field(5.0, ge=0)

@@ -98,6 +98,9 @@ class Workers:
         # an analysis never waits behind a compile of seconds.
         self.compiler = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vcl-compile",
                                            initializer=lower_priority)
+        # Samples of sampled controllers (an MPC's QP) that take longer than the step budget
+        # (vcl.sessions.pacer.Sampler): CasADi releases the interpreter lock while it solves.
+        self.controllers = ThreadPoolExecutor(max_workers=2, thread_name_prefix="vcl-controller")
         self._processes = analysis_processes
         self._pool: ProcessPoolExecutor | None = None
 
@@ -138,5 +141,6 @@ class Workers:
     def shutdown(self) -> None:
         self.threads.shutdown(wait=False, cancel_futures=True)
         self.compiler.shutdown(wait=False, cancel_futures=True)
+        self.controllers.shutdown(wait=False, cancel_futures=True)
         if self._pool is not None:
             self._pool.shutdown(wait=False, cancel_futures=True)

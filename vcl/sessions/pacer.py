@@ -4,6 +4,12 @@ One period (50 steps of 1 ms at the defaults) per 50 ms tick at speed 1. Everyth
 server's event loop and `vcl.engine.Simulation.advance` never yields, so an inbound message is
 always handled between two advances: a change applies at the next period boundary without any
 locking.
+
+A sampled controller's samples are the exception: its `step` (an MPC's QP) may take longer than
+any session may hold the loop, so the pacer computes each sample itself (`Sampler`): in a
+worker thread, unless the controller's recent samples all took less than the step budget. While
+a sample computes, the loop serves the other sessions; the session's own messages still apply,
+and a sample whose session changed meanwhile (another controller, a Clear) is dropped.
 """
 
 from __future__ import annotations
@@ -11,6 +17,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import time
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -21,7 +28,7 @@ from ..history import HistoryFull
 if TYPE_CHECKING:
     from .session import Session
 
-__all__ = ["Pacer", "MAX_LAG", "CATCH_UP"]
+__all__ = ["Pacer", "Sampler", "MAX_LAG", "CATCH_UP", "FAST_SAMPLES"]
 
 log = logging.getLogger("vcl.sessions")
 
@@ -29,6 +36,27 @@ log = logging.getLogger("vcl.sessions")
 MAX_LAG = 1.0
 #: Periods a session may advance in one tick while it catches up.
 CATCH_UP = 2
+#: Consecutive samples under the step budget after which a controller computes on the loop.
+FAST_SAMPLES = 20
+
+
+@dataclass
+class Sampler:
+    """Where a session's sampled controller computes its samples: in a worker thread until its
+    last `FAST_SAMPLES` samples each took less than the step budget, on the loop after that
+    (a thread's hand-over costs more than a fast step), and in a worker again from the first
+    slow one. Counted per controller instance: a new controller starts in the worker."""
+
+    controller: object = None
+    fast: int = 0
+
+    def off_loop(self, controller: object) -> bool:
+        if controller is not self.controller:
+            self.controller, self.fast = controller, 0
+        return self.fast < FAST_SAMPLES
+
+    def took(self, seconds: float, budget: float) -> None:
+        self.fast = self.fast + 1 if seconds < budget else 0
 
 
 class Pacer:
@@ -39,6 +67,7 @@ class Pacer:
         self.session = session
         self.wake = asyncio.Event()
         self.halt: tuple[str, str] | None = None
+        self.sampler = Sampler()
 
     async def run(self) -> None:
         """Pace the simulation against the wall clock.
@@ -65,7 +94,7 @@ class Pacer:
                 continue
             now = loop.time()
             if s.speed == 0:
-                rows = self._advance_for(s.manager.fast_budget(tick, budget))
+                rows = await self._advance_for(s.manager.fast_budget(tick, budget))
                 anchor = None
             else:
                 steps_per_s = s.speed / st.dt
@@ -80,7 +109,7 @@ class Pacer:
                 n = int(min(max(owed, 0.0), cap))
                 # Whole record intervals only (the rest is owed to the next tick): chunks then
                 # keep to the few compiled shapes (vcl.engine.chunk_length).
-                rows = self._advance_steps(n - n % st.record_every, budget)
+                rows = await self._advance_steps(n - n % st.record_every, budget)
             if rows is not None:
                 try:
                     s.send_frame(rows)
@@ -98,7 +127,7 @@ class Pacer:
                 next_tick = now  # the cadence slips; the simulated time does not
             await asyncio.sleep(max(0.0, next_tick - now))
 
-    def _advance_steps(self, n: int, budget: float) -> np.ndarray | None:
+    async def _advance_steps(self, n: int, budget: float) -> np.ndarray | None:
         """Advance ``n`` steps in periods, stopping early when the CPU budget is spent."""
         s = self.session
         period = s.sim.settings.period_steps
@@ -106,39 +135,78 @@ class Pacer:
         start = time.perf_counter()
         while n > 0 and self.halt is None:
             k = min(n, period)
-            parts.append(self._advance(k))
+            parts.append(await self._advance(k))
             n -= k
             if time.perf_counter() - start > budget:
                 break  # asked for more than one core can give: run slower, starve nobody
         return np.concatenate(parts) if parts else self._empty()
 
-    def _advance_for(self, budget: float) -> np.ndarray | None:
+    async def _advance_for(self, budget: float) -> np.ndarray | None:
         """As fast as possible: whole periods until the tick's CPU budget is spent."""
         s = self.session
         period = s.sim.settings.period_steps
         parts: list[np.ndarray] = []
         start = time.perf_counter()
         while s.running and self.halt is None and time.perf_counter() - start < budget:
-            parts.append(self._advance(period))
+            parts.append(await self._advance(period))
         return np.concatenate(parts) if parts else self._empty()
 
     def _empty(self) -> np.ndarray:
         s = self.session
         return np.empty((0, len(s.sim.history.columns)))
 
-    def _advance(self, n: int) -> np.ndarray:
+    async def _advance(self, n: int) -> np.ndarray:
         """Rows of ``n`` steps; on a failure, the rows before it, and `_halt` says why."""
         s = self.session
+        parts: list[np.ndarray] = []
         try:
-            return s.sim.advance(n)
+            if not s.sim.controller.sampled or s.sim.mode != "auto":
+                return s.sim.advance(n)
+            end = s.sim.k + n
+            while s.sim.k < end and self.halt is None and not s.closed:
+                if s.sim.sample_due():
+                    await self._sample()
+                    continue
+                # Up to the next sample (or all of it, if a message switched to Manual or to a
+                # continuous controller while the sample computed).
+                parts.append(s.sim.advance(end - s.sim.k, until_sample=True))
+            return np.concatenate(parts) if parts else self._empty()
         except Diverged as exc:
             # The good steps before the blow-up are in the history: they go out in this tick's
             # frame, in order, and the run stops after it (see _run).
             self.halt = (str(exc), "diverged")
-            return exc.rows if exc.rows.size else self._empty()
+            return np.concatenate([*parts, exc.rows]) if parts or exc.rows.size else \
+                self._empty()
         except HistoryFull as exc:
             self.halt = (str(exc), "history_full")
         except Exception as exc:  # a module bug stops this run only, never the server
             log.exception("session %s: advance failed", s.tag)
             self.halt = (f"the simulation failed: {exc}", "error")
-        return self._empty()
+        return np.concatenate(parts) if parts else self._empty()
+
+    async def _sample(self) -> None:
+        """Compute the sample that is due, in a worker unless the controller is known fast.
+
+        The sample applies only if the session is where it was when the sample started (same
+        controller, same step, still in Auto); otherwise it is dropped and the next advance
+        takes the sample again for what the session is now.
+        """
+        s = self.session
+        sim, ctrl, k, epoch = s.sim, s.sim.controller, s.sim.k, s.epoch
+        sig = sim.sample_signals()
+        budget = s.manager.settings.step_budget
+
+        def timed() -> tuple[object, float]:
+            started = time.perf_counter()
+            uc = ctrl.step(sig)
+            return uc, time.perf_counter() - started
+
+        if self.sampler.off_loop(ctrl):
+            uc, took = await asyncio.get_running_loop().run_in_executor(
+                s.manager.workers.controllers, timed)
+        else:
+            uc, took = timed()
+        self.sampler.took(took, budget)
+        if sim is s.sim and sim.controller is ctrl and sim.k == k and s.epoch == epoch \
+                and sim.sample_due():
+            sim.apply_sample(uc, took)

@@ -1,0 +1,90 @@
+"""A sampled controller's slow sample runs in a worker (issue 7): no other session notices,
+the slow session reports the overrun and holds its MV, and a fast controller stays exact."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from tests._helpers import PLUGINS
+
+SLOW = {"plugins": [PLUGINS / "slow"]}
+
+
+@pytest.mark.parametrize("live_server", [SLOW], indirect=True)
+def test_a_slow_sample_never_stops_another_sessions_frames(live_server, lab):
+    """Today's failure: a 3 s sample on the loop froze every session for 3 s. Now the other
+    session's frames keep their 50 ms cadence (a gap over 1.5 s would be the freeze)."""
+    a, b = lab(live_server), lab(live_server)
+    b.request({"type": "run"})
+    a.request({"type": "set_controller", "name": "slow_sampled"})
+    a.request({"type": "set_params", "target": "controller", "values": {"delay": 3.0}})
+    a.request({"type": "set_mode", "mode": "auto"})
+    b.collect(0.2)
+    a.send({"type": "run"})  # the first sample (3 s) starts with the run
+    start = time.monotonic()
+    frames = []
+    while time.monotonic() - start < 4.0:
+        m = b.recv(timeout=5.0)
+        if m["type"] == "frame":
+            frames.append(time.monotonic())
+    gaps = np.diff([start, *frames])
+    assert len(frames) > 20 and gaps.max() < 1.5, f"largest gap {gaps.max():.2f} s"
+    st = a.request({"type": "ping"}, kind="pong") and a.request({"type": "stop"})
+    assert st["overruns"]["count"] >= 1
+    assert st["overruns"]["worst"] >= 3.0
+
+
+@pytest.mark.parametrize("live_server", [SLOW], indirect=True)
+def test_an_overrun_holds_the_mv_and_a_fast_controller_computes_every_sample(live_server, lab):
+    """The MV of an overrun sample is the one held before it (here the Manual bias); with no
+    delay every sample applies u = bias + Kc e, checked against the recorded r, y and u."""
+    c = lab(live_server)
+    c.request({"type": "set_controller", "name": "slow_sampled"})
+    st = c.request({"type": "set_params", "target": "controller",
+                    "values": {"delay": 0.3, "Ts": 0.1, "Kc": 2.0}})
+    st = c.request({"type": "set_setpoint", "value": 5.0})
+    st = c.request({"type": "set_mode", "mode": "auto"})
+    st = c.request({"type": "run"})
+    c.collect(1.0)
+    st = c.request({"type": "stop"})
+    assert st["overruns"]["count"] >= 2
+    frames = c.frames()
+    cols = frames[-1]["columns"]
+    rows = np.array([r for f in frames for r in f["rows"]], dtype=float)
+    t, u = rows[:, cols.index("t")], rows[:, cols.index("V")]
+    held = t < 0.3  # the first sample's 0.3 s: nothing newer than the bias to apply
+    assert np.allclose(u[held], st["bias"]["V"]), "an overrun sample holds the MV before it"
+
+
+@pytest.mark.parametrize("live_server", [SLOW], indirect=True)
+def test_a_fast_sampled_controller_applies_every_sample_exactly(live_server, lab):
+    """No delay: the samples move to the loop after a few, the first takes over the MV as it
+    was, and every one applies u = bias + u0 + Kc (r - y) from the y recorded at its instant,
+    held until the next (checked on the rows)."""
+    c = lab(live_server)
+    c.request({"type": "set_controller", "name": "slow_sampled"})
+    c.request({"type": "set_params", "target": "controller", "values": {"Ts": 0.05, "Kc": 2.0}})
+    c.request({"type": "set_setpoint", "value": 5.0})
+    c.request({"type": "set_mode", "mode": "auto"})
+    c.request({"type": "run"})
+    c.collect(2.5)
+    st = c.request({"type": "stop"})
+    assert st["overruns"]["count"] == 0
+    frames = [f for f in c.frames() if f["epoch"] == st["epoch"]]
+    cols = frames[-1]["columns"]
+    rows = np.array([r for f in frames for r in f["rows"]], dtype=float)
+    t, u, y = rows[:, cols.index("t")], rows[:, cols.index("V")], rows[:, cols.index("omega")]
+    auto = np.isfinite(rows[:, cols.index("r")])  # r is null in Manual
+    samples = np.flatnonzero(auto & (np.abs(np.round(t / 0.05) * 0.05 - t) < 1e-9))
+    assert len(samples) > 30
+    bias = st["bias"]["V"]
+    assert u[samples[0]] == pytest.approx(bias, abs=1e-12)  # bumpless from Manual's bias
+    u0 = bias - bias - 2.0 * (5.0 - y[samples[0]])
+    for i in samples[1:]:
+        expected = bias + u0 + 2.0 * (5.0 - y[i])
+        j = min(i + 4, len(u) - 1)  # held until the next sample, 5 rows later at 10 ms
+        assert u[i] == pytest.approx(expected, abs=1e-9)
+        assert u[j] == pytest.approx(expected, abs=1e-9)
