@@ -1,0 +1,1 @@
+"""Offset-free MPC (placeholder while the controller is written)."""
