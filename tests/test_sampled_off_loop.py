@@ -1,5 +1,6 @@
-"""A sampled controller's slow sample runs in a worker (issue 7): no other session notices,
-the slow session reports the overrun and holds its MV, and a fast controller stays exact."""
+"""Slow controllers never run on the event loop (issue 7): a sampled controller's slow sample
+runs in a worker (no other session notices, the slow session reports the overrun and holds its
+MV, a fast controller stays exact), and a slow build is made once, in the compile worker."""
 
 from __future__ import annotations
 
@@ -24,14 +25,8 @@ def test_a_slow_sample_never_stops_another_sessions_frames(live_server, lab):
     a.request({"type": "set_mode", "mode": "auto"})
     b.collect(0.2)
     a.send({"type": "run"})  # the first sample (3 s) starts with the run
-    start = time.monotonic()
-    frames = []
-    while time.monotonic() - start < 4.0:
-        m = b.recv(timeout=5.0)
-        if m["type"] == "frame":
-            frames.append(time.monotonic())
-    gaps = np.diff([start, *frames])
-    assert len(frames) > 20 and gaps.max() < 1.5, f"largest gap {gaps.max():.2f} s"
+    n, gap = _largest_gap(b, 4.0)
+    assert n > 20 and gap < 1.5, f"{n} frames, largest gap {gap:.2f} s"
     st = a.request({"type": "ping"}, kind="pong") and a.request({"type": "stop"})
     assert st["overruns"]["count"] >= 1
     assert st["overruns"]["worst"] >= 3.0
@@ -88,3 +83,30 @@ def test_a_fast_sampled_controller_applies_every_sample_exactly(live_server, lab
         j = min(i + 4, len(u) - 1)  # held until the next sample, 5 rows later at 10 ms
         assert u[i] == pytest.approx(expected, abs=1e-9)
         assert u[j] == pytest.approx(expected, abs=1e-9)
+
+
+def _largest_gap(client, seconds: float) -> tuple[int, float]:
+    start = time.monotonic()
+    frames = []
+    while time.monotonic() - start < seconds:
+        if client.recv(timeout=5.0)["type"] == "frame":
+            frames.append(time.monotonic())
+    return len(frames), float(np.diff([start, *frames]).max())
+
+
+@pytest.mark.parametrize("live_server", [SLOW], indirect=True)
+def test_a_slow_build_runs_once_off_the_loop(live_server, lab):
+    """The controller's 2 s build is rehearsed in the compile worker and adopted: the swap
+    answers after one build (not two: the loop would have built it again) and another
+    session's frames never stop for it."""
+    a, b = lab(live_server), lab(live_server)
+    b.request({"type": "run"})
+    b.collect(0.2)
+    started = time.monotonic()
+    a.send({"type": "set_controller", "name": "slow_build"})
+    n, gap = _largest_gap(b, 2.5)
+    st = a.wait("state", timeout=10, where=lambda m: m["controller"] == "slow_build")
+    took = time.monotonic() - started
+    assert n > 15 and gap < 1.0, f"{n} frames, largest gap {gap:.2f} s"
+    assert 2.0 <= took < 3.9, f"the swap took {took:.1f} s: built twice?"
+    assert st["controller"] == "slow_build"

@@ -224,6 +224,10 @@ class Simulation:
         self._params_cache: tuple | None = None
         #: Changes made during the run, (t, text): the export lists them (values at a time).
         self.events: list[tuple[float, str]] = []
+        # Controllers built on a snapshot in a worker, handed to this simulation so that the
+        # same change made here reuses them instead of building again (`adopt_builds`).
+        self._builds: dict[tuple, Controller] | None = None
+        self._prebuilt: dict[tuple, Controller] = {}
         self._reset_signals()
         self.controller = self._bound(type(controller), controller.params, carry=True)
         self._reset_state()
@@ -259,13 +263,37 @@ class Simulation:
 
     def _bound(self, cls: type[Controller], params: Mapping[str, float] | None,
                carry: bool = False) -> Controller:
-        """``cls`` built for the present plant and structure (``carry``: a rebuild)."""
+        """``cls`` built for the present plant and structure (``carry``: a rebuild).
+
+        A build an MPC makes may take seconds (its QP solver), so a change is first made on a
+        snapshot in a worker (`vcl.sessions.handlers.prepared`), whose builds this simulation
+        then adopts: equal inputs (class, parameters, plant and its parameters, structure)
+        give the same controller, taken here instead of built on the event loop.
+        """
+        key = (cls, tuple(sorted((params or {}).items())), carry, type(self.plant),
+               tuple(sorted(self.plant.params.items())), self.structure)
+        if key in self._prebuilt:
+            ctrl = self._prebuilt.pop(key)
+            ctrl.plant = self.plant
+            return ctrl
         try:
-            return cls(params or {}, plant=self.plant, structure=self.structure, carry=carry)
+            ctrl = cls(params or {}, plant=self.plant, structure=self.structure, carry=carry)
         except ParameterError as exc:
             raise ConfigError(f"controller.{exc.name}", exc.message) from None
         except ValueError as exc:
             raise ConfigError("controller", str(exc)) from None
+        if self._builds is not None:
+            self._builds[key] = ctrl
+        return ctrl
+
+    def adopt_builds(self, snap: Simulation) -> None:
+        """Reuse the controllers ``snap`` (a `snapshot` of this simulation) built, for the next
+        change made here; see `_bound`."""
+        self._prebuilt = dict(snap._builds or {})
+
+    def forget_builds(self) -> None:
+        """Drop adopted builds the change did not use (they stood for another state)."""
+        self._prebuilt = {}
 
     def _structure_key(self) -> tuple:
         return (self.plant, self.controller, self.mode, self.structure, self.dead_time() > 0)
@@ -952,6 +980,7 @@ class Simulation:
         s._delay = copy.copy(self._delay)
         s.history = self.history.snapshot()
         s.events = list(self.events)
+        s._builds, s._prebuilt = {}, {}
         return s
 
     # ------------------------------------------------------------------ description

@@ -106,7 +106,13 @@ async def prepared(session: Session, what: str, change: Callable[[Simulation], N
     finally:
         session.preparing = None
     if not session.closed:
-        change(session.sim)
+        # The controllers the rehearsal built are reused: an MPC's build (seconds, for its QP
+        # solver) must not run again here, on the loop.
+        session.sim.adopt_builds(snap)
+        try:
+            change(session.sim)
+        finally:
+            session.sim.forget_builds()
 
 def _on_clear(session: Session, msg: Any) -> None:
     session.sim.clear()
