@@ -156,25 +156,35 @@ class _ProbePlant(Plant):
 def check_controller(cls: type[Controller]) -> None:
     """Raise `ContractError` unless ``cls`` is a usable controller.
 
-    Built for a probe plant of 1 and then 2 loops (a structural change), it is run on canned
-    signals: a continuous law's `output` and `deriv` symbolically, a sampled one's `reset` and
-    `step`; either way the first output must equal the MVs it takes over from (bumpless).
+    Built for a probe plant of 1 and then 2 loops (a structural change), or for the plants its
+    `Controller.contract_plants` names, it is run on canned signals: a continuous law's `output`
+    and `deriv` symbolically, a sampled one's `reset` and `step`; either way the first output
+    must equal the MVs it takes over from (bumpless).
     """
     _check_common(cls)
     rng = np.random.default_rng(0)
     dt = 1e-3
-    for n in (1, 2):
-        plant = _ProbePlant({"n": n})
-        structure = ControlStructure.from_pairs(plant.default_pairing())
+    plants = list(cls.contract_plants()) or [_ProbePlant({"n": n}) for n in (1, 2)]
+    for plant in plants:
+        structure = (cls.structure_for(plant)
+                     or ControlStructure.from_pairs(plant.default_pairing()))
+        n, ncv = len(structure.mvs), len(structure.cvs)
+        outs = [v.name for v in plant.outputs]
+        cv_idx = [outs.index(c) for c in structure.cvs]
+        nd = sum(1 for v in plant.disturbances if v.measured)
         try:
             ctrl = cls(plant=plant, structure=structure)
         except Exception as exc:  # noqa: BLE001 - any failure is the module's, and named
-            raise ContractError(f"build for {n} loop(s) failed: {exc}") from None
+            raise ContractError(f"build for {plant.name} with {n} MV(s) failed: {exc}") from None
         _check_parameters(tuple(ctrl.parameters))
-        canned = Signals(r=rng.normal(size=n), y=rng.normal(size=n), bias=np.zeros(n),
-                         outputs=rng.normal(size=n), d=np.zeros(0), x=None,
+        x_now = None
+        if plant.measurable_state:
+            x0 = np.asarray(plant.x0(), dtype=float)
+            x_now = x0 + 0.1 * rng.normal(size=x0.size)
+        canned = Signals(r=rng.normal(size=ncv), y=np.zeros(ncv), bias=np.zeros(n),
+                         outputs=rng.normal(size=len(outs)), d=rng.normal(size=nd), x=x_now,
                          u=rng.normal(size=n), preview=None, t=0.0)
-        canned.outputs = canned.y.copy()
+        canned.y = canned.outputs[cv_idx]
         if ctrl.sampled:
             ts = ctrl.sample_time(ctrl.params)
             _require(ts > 0, "sample_time must be positive")
@@ -188,21 +198,26 @@ def check_controller(cls: type[Controller]) -> None:
                      f"not bumpless: the first step after reset gives {u}, not {canned.u}")
             continue
         nxc = ctrl.nx
-        xc, r, y, bias = (ca.SX.sym(k, m) for k, m in
-                          (("xc", nxc), ("r", n), ("y", n), ("b", n)))
+        xc, r, ys, bias, dsym = (ca.SX.sym(k, m) for k, m in
+                                 (("xc", nxc), ("r", ncv), ("y", len(outs)), ("b", n),
+                                  ("d", nd)))
+        xs = ca.SX.sym("x", len(plant.states)) if x_now is not None else None
         p = {q.name: ca.SX.sym(q.name) for q in ctrl.parameters}
-        sym = Signals(r=r, y=y, bias=bias, outputs=y, d=ca.SX(0, 1), x=None)
+        y = ca.vertcat(*[ys[i] for i in cv_idx]) if cv_idx else ca.SX(0, 1)
+        sym = Signals(r=r, y=y, bias=bias, outputs=ys, d=dsym, x=xs)
         u = ctrl.output(xc, sym, p, dt)
         u = ca.vertcat(*u) if isinstance(u, list | tuple) else u
         dxc = ctrl.deriv(xc, sym, p, dt)
         dxc = ca.vertcat(*dxc) if isinstance(dxc, list | tuple) else dxc
         _require(u.shape == (n, 1), f"output gives {u.shape[0]} values for {n} MVs")
         _require(dxc.numel() == nxc, f"deriv gives {dxc.numel()} values for {nxc} states")
-        fn = ca.Function("c", [xc, r, y, bias, *p.values()], [u])
-        x0, b0 = ctrl.initial_state(canned, ctrl.params, dt)
-        x0 = np.asarray(x0, dtype=float)
-        _require(x0.shape == (nxc,), "initial_state returns a state of the wrong length")
-        got = np.asarray(fn(x0, canned.r, canned.y, np.asarray(b0, dtype=float),
+        extra = [xs] if xs is not None else []
+        fn = ca.Function("c", [xc, r, ys, bias, dsym, *extra, *p.values()], [u])
+        x0c, b0 = ctrl.initial_state(canned, ctrl.params, dt)
+        x0c = np.asarray(x0c, dtype=float)
+        _require(x0c.shape == (nxc,), "initial_state returns a state of the wrong length")
+        got = np.asarray(fn(x0c, canned.r, canned.outputs, np.asarray(b0, dtype=float),
+                            canned.d, *([x_now] if x_now is not None else []),
                             *ctrl.param_vector())).ravel()
         _require(np.allclose(got, canned.u, atol=1e-9),
                  f"not bumpless: after initial_state the output is {got}, not {canned.u}")

@@ -201,6 +201,24 @@ class Controller:
         plant or the structure); ``self.params`` is not set yet when it runs.
         """
 
+    @classmethod
+    def structure_for(cls, plant: Any) -> ControlStructure | None:
+        """The structure this controller takes when it is chosen for ``plant`` (or ``plant``
+        for it), or None: the plant's default pairing (a multivariable controller chosen mid-run
+        keeps the structure in place).
+
+        A law that drives every MV from the whole state, with no set point per MV (a swarm's
+        flocking law), names its own here, so that the record holds no loop per MV.
+        """
+        return None
+
+    @classmethod
+    def contract_plants(cls) -> list[Any]:
+        """Plant instances the contract checker builds and runs this controller for (default:
+        none given, so one and two first-order lags). A controller written for one kind of plant
+        (a flocking law for unicycles) names instances of that plant."""
+        return []
+
     def plant_changed(self, plant: Any) -> None:
         """A live parameter of ``plant`` changed (an MPC re-linearises its model here).
 

@@ -216,7 +216,8 @@ class Simulation:
         self._settings = settings or EngineSettings()
         self.plant = plant
         self.mode: Mode = "manual"
-        self.structure = ControlStructure.from_pairs(plant.default_pairing())
+        self.structure = (type(controller).structure_for(plant)
+                          or ControlStructure.from_pairs(plant.default_pairing()))
         self.signals: dict[str, Signal] = {}
         self.bias: dict[str, float] = {}
         self.k = 0  # steps taken since Clear; the time is k * dt, never a running sum
@@ -784,6 +785,9 @@ class Simulation:
         old_structure = self.structure
         if cls.decentralised and not old_structure.square:
             self.structure = ControlStructure.from_pairs(self.plant.default_pairing())
+        own = cls.structure_for(self.plant) if cls is not type(self.controller) else None
+        if own is not None:
+            self.structure = own
         try:
             new = self._bound(cls, params)
         except ConfigError:
@@ -832,7 +836,8 @@ class Simulation:
                 self.plant = old
                 self._swap_controller_for(new, ctrl)
             return
-        structure = ControlStructure.from_pairs(new.default_pairing())
+        structure = (type(self.controller).structure_for(new)
+                     or ControlStructure.from_pairs(new.default_pairing()))
         try:
             ctrl = type(self.controller)(self.controller.params, plant=new, structure=structure,
                                          carry=True)
