@@ -1,1 +1,377 @@
-"""Offset-free MPC (placeholder while the controller is written)."""
+"""Offset-free model predictive control (seed chapter 4, Appendix B.2): methods I-IV in the 48
+variants of Table 4-1, with hard input and input-rate bounds and soft output bounds.
+
+The numerics live beside the controller, as they serve it only:
+
+- `core`: the variants, the predictor, the closed-form law and the estimators;
+- `qp`: the constrained sample through CasADi's conic interface;
+- `plant_model`: the discrete affine model of the plant at the MPC's sample time.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from vcl import Controller, Parameter, Signals, register_controller
+
+from .core import ESTIMATORS, FORMS, METHODS, VARIANTS, Law, Memory, Variant, Weights
+from .plant_model import plant_model
+from .qp import QP, SOLVERS, Bounds
+
+__all__ = ["MPC"]
+
+NONE = 1e6  # a bound at or beyond ±1e6 is no bound
+
+ROW_NAMES = tuple(f"{v.row}: {v.method}, {v.state[:3]}. state, {v.output[:3]}. output, "
+                  f"estimator {v.estimator}" for v in VARIANTS)
+SOLVER_NAMES = tuple(SOLVERS)
+
+DOC = r"""
+## Offset-free MPC (Table 4-1)
+
+At every sample $T_s$ the controller predicts the CVs over $N_p$ samples from a linear model of
+the plant, chooses $N_c$ moves of the MVs (held after the last) that minimise
+
+$$J = \sum_{j=1}^{N_p} \lVert r(k+j) - y(k+j) \rVert_Q^2 + \lVert \cdot \rVert_R^2
+      + \sum_{j=1}^{N_p} \lVert z(k+j) \rVert_S^2 + \sum_{j=1}^{N_p} \lVert w(k+j) \rVert_W^2$$
+
+and applies the first. Four methods remove the steady-state offset (seed 4.3):
+
+| method | what it adds | R weighs |
+|---|---|---|
+| I | integral states $z(k+1) = z(k) + r(k) - y(k)$ weighted by S | $u$ |
+| II | nothing: the cost weighs the input velocity | $\Delta u$ |
+| III | integral states and the velocity cost | $\Delta u$ |
+| IV | integral and double-integral states $w(k+1) = w(k) + z(k)$, weighted by S and W | $u$ |
+
+Each method predicts with a **standard** or an **incremental** state equation (the increment
+form cancels a constant state disturbance) and a **standard** or **incremental** output
+equation (the increment form starts from the measured output, so a constant output
+disturbance cancels), and estimates the state with **none** (the plant's state is measured),
+the **standard** estimator (4-13)-(4-15) or the **incremental** one (4-90)-(4-92): 4 × 2 × 2 × 3
+= the 48 rows of Table 4-1, chosen by **row** or by the four choices.
+
+The estimators follow the seed's MATLAB code (B.2.2), which produced the table: the standard
+one uses $u(k-1)$ (the printed $u(k)$ is a misprint) and the incremental one updates $\hat d$ and
+$\hat p$ with the standard innovation. **estimator form** = "printed" uses the incremental
+innovation for them as (4-91), (4-92) print it. The gains are $L_x = l_x C^+$,
+$L_d = l_d C^+$ and $L_p = l_p I$.
+
+### The model
+
+The model comes from the plant: a discrete plant's own matrices, or the linearisation at the
+operating point where the loop is closed, discretised by zero-order hold at $T_s$ (re-done when
+a plant parameter changes). On a nonlinear plant the model is right only near that point: the
+mismatch is real, and only the offset-free variants remove its offset.
+
+### Weights and bounds
+
+One Q, S, W per CV and one R per MV; a CV with Q = S = W = 0 is left uncontrolled (the seed's
+reactor temperature). Bounds: hard on each MV ($u_{min}$, $u_{max}$) and its rate per sample
+($\Delta u_{max}$); soft on each CV ($y_{min}$, $y_{max}$, exceeded only at the price ρ per unit
+squared). Values at ±1e6 mean no bound. With bounds the sample is a QP solved by the chosen solver
+(daqp by default); without, it is the closed-form law. When a bound is active the notes say which
+one and at which move; a QP that cannot be solved is said in plain words and the last feasible
+move is held.
+
+### Taking over
+
+The first sample after the loop is closed holds the MVs it takes over from and records one
+sample of history (the incremental forms need $\hat x(k-1)$); the controller acts from the
+second sample on, with its integral states at zero.
+"""
+
+
+def _cv_params(cv: str) -> tuple[Parameter, ...]:
+    return (
+        Parameter(f"Q_{cv}", f"Q {cv}", "", 1.0, 0.0, 1e6, f"Weight of {cv}'s tracking error"),
+        Parameter(f"S_{cv}", f"S {cv}", "", 1.0, 0.0, 1e6, f"Weight of {cv}'s error integral "
+                  "(methods I, III, IV)"),
+        Parameter(f"W_{cv}", f"W {cv}", "", 0.5, 0.0, 1e6, f"Weight of {cv}'s double integral "
+                  "(method IV)"),
+        Parameter(f"ymin_{cv}", f"ymin {cv}", "", -NONE, -NONE, NONE, f"Soft lower bound on {cv}"),
+        Parameter(f"ymax_{cv}", f"ymax {cv}", "", NONE, -NONE, NONE, f"Soft upper bound on {cv}"),
+    )
+
+
+def _mv_params(mv: str) -> tuple[Parameter, ...]:
+    return (
+        Parameter(f"R_{mv}", f"R {mv}", "", 0.5, 1e-9, 1e6, f"Weight of {mv} (its velocity for "
+                  "methods II, III)", log=True),
+        Parameter(f"umin_{mv}", f"umin {mv}", "", -NONE, -NONE, NONE, f"Lower bound on {mv}"),
+        Parameter(f"umax_{mv}", f"umax {mv}", "", NONE, -NONE, NONE, f"Upper bound on {mv}"),
+        Parameter(f"dumax_{mv}", f"Δumax {mv}", "", NONE, 0.0, NONE,
+                  f"Largest change of {mv} per sample"),
+    )
+
+
+@register_controller
+class MPC(Controller):
+    name = "mpc"
+    title = "Offset-free MPC (Table 4-1)"
+    summary = "Model predictive control, methods I-IV in 48 variants; bounds; QP via CasADi."
+    doc = DOC
+    sampled = True
+    decentralised = False
+    parameters = (
+        Parameter("row", "row", "", 1, 1, 48, "Row of Table 4-1 (sets the four choices below)",
+                  live=False, kind="int", choices=ROW_NAMES),
+        Parameter("method", "method", "", 1, 1, 4, "Offset-free method", live=False,
+                  kind="int", choices=("I: integral states", "II: input velocity",
+                                       "III: both", "IV: double integral states")),
+        Parameter("state_eq", "state equation", "", 0, 0, 1, "Form of the state equation",
+                  live=False, kind="int", choices=FORMS),
+        Parameter("output_eq", "output equation", "", 0, 0, 1, "Form of the output equation",
+                  live=False, kind="int", choices=FORMS),
+        Parameter("estimator", "estimator", "", 0, 0, 2, "State and disturbance estimator",
+                  live=False, kind="int", choices=ESTIMATORS),
+        Parameter("estimator_form", "estimator form", "", 0, 0, 1, "Innovation of d̂ and p̂ in "
+                  "the incremental estimator", live=False, kind="int",
+                  choices=("B.2 code", "printed (4-91), (4-92)")),
+        Parameter("Np", "Np", "", 12, 1, 200, "Prediction horizon (samples)", live=False,
+                  kind="int"),
+        Parameter("Nc", "Nc", "", 3, 1, 50, "Control horizon (moves)", live=False, kind="int"),
+        Parameter("Ts", "Ts", "s", 1.0, 1e-3, 1e4, "Sample time", live=False, log=True),
+        Parameter("lx", "lx", "", 0.2, 0.0, 2.0, "State estimator gain (Lx = lx C⁺)"),
+        Parameter("ld", "ld", "", 0.1, 0.0, 2.0, "State-disturbance gain (Ld = ld C⁺)"),
+        Parameter("lp", "lp", "", 0.03, 0.0, 2.0, "Output-disturbance gain (Lp = lp I)"),
+        Parameter("solver", "QP solver", "", 0, 0, len(SOLVER_NAMES) - 1, "Solver of the "
+                  "constrained sample", kind="int", choices=SOLVER_NAMES),
+        Parameter("rho", "ρ", "", 1e4, 1e-3, 1e9, "Price of exceeding a soft output bound",
+                  log=True),
+    )
+
+    # ------------------------------------------------------------------ parameters
+    @classmethod
+    def convert_params(cls, old, changes):
+        """The row and the four choices name the same thing: keep them in step."""
+        new = {**old, **changes}
+        if "row" in changes:
+            v = Variant.of_row(int(changes["row"]))
+            new.update(method=METHODS.index(v.method) + 1, state_eq=FORMS.index(v.state),
+                       output_eq=FORMS.index(v.output), estimator=ESTIMATORS.index(v.estimator))
+        elif any(k in changes for k in ("method", "state_eq", "output_eq", "estimator")):
+            new["row"] = cls.variant_of(new).row
+        return new, []
+
+    @staticmethod
+    def variant_of(p) -> Variant:
+        return Variant(METHODS[int(p["method"]) - 1], FORMS[int(p["state_eq"])],
+                       FORMS[int(p["output_eq"])], ESTIMATORS[int(p["estimator"])])
+
+    @classmethod
+    def check_params(cls, params):
+        from vcl import ParameterError
+
+        if params["Nc"] > params["Np"]:
+            raise ParameterError("Nc", f"the control horizon ({params['Nc']:g}) must not exceed "
+                                 f"the prediction horizon Np ({params['Np']:g})")
+        for k, v in params.items():
+            if k.startswith("umin_") and v > params.get("umax_" + k[5:], v):
+                raise ParameterError(k, f"the lower bound is above the upper bound of {k[5:]}")
+            if k.startswith("ymin_") and v > params.get("ymax_" + k[5:], v):
+                raise ParameterError(k, f"the lower bound is above the upper bound of {k[5:]}")
+
+    # ------------------------------------------------------------------ build
+    def build(self, plant) -> None:
+        st = self.structure
+        mvs = [v.name for v in plant.inputs]
+        outs = [v.name for v in plant.outputs]
+        self.mv_idx = [mvs.index(m) for m in st.mvs]
+        self.cv_idx = [outs.index(c) for c in st.cvs]
+        states = [v.name for v in plant.states]
+        self._x_from_y = ([outs.index(s) for s in states]
+                          if set(states) <= set(outs) else None)
+        base = list(type(self).parameters)
+        ts_plant = float(plant.sample_time()) if hasattr(plant, "sample_time") else 0.0
+        # A sample time that suits the plant: its own when it is discrete, else about 1/60 of
+        # the time one response takes (the CSTR's minute).
+        ts = ts_plant if ts_plant > 0 else float(plant.time_scale) / 60.0
+        base[[p.name for p in base].index("Ts")] = Parameter(
+            "Ts", "Ts", "s", ts, ts_plant if ts_plant > 0 else 1e-3, 1e4, "Sample time"
+            + (" (a multiple of the plant's)" if ts_plant > 0 else ""), live=False, log=True)
+        self.parameters = (*base, *(q for cv in st.cvs for q in _cv_params(cv)),
+                           *(q for mv in st.mvs for q in _mv_params(mv)))
+        self._law: Law | None = None
+        self._law_key: tuple | None = None
+        self._qp: QP | None = None
+        self._qp_key: tuple | None = None
+        self._model = None
+        self._model_stale = True
+        self.mem: Memory | None = None
+        self._first = True
+        self._notes: list[str] = []
+        self.prediction: np.ndarray | None = None  # (Np, CVs) of the latest sample
+        self.u_prediction: np.ndarray | None = None  # (Nc, MVs)
+        self._k = 0
+
+    def __init__(self, params=None, plant=None, structure=None, *, carry=False):
+        params = dict(params or {})
+        four = ("method", "state_eq", "output_eq", "estimator")
+        if "row" in params and not all(k in params for k in four):
+            params = type(self).convert_params(params, {"row": params["row"]})[0]
+        elif any(k in params for k in four) and "row" not in params:
+            full = {p.name: p.default for p in type(self).parameters if p.name in four}
+            params["row"] = self.variant_of({**full, **params}).row
+        super().__init__(params, plant, structure, carry=carry)
+        self.preview = int(self.params["Np"]) + 1
+        if plant is not None:
+            v = self.variant_of(self.params)
+            if v.estimator == "none" and not self._state_known(plant):
+                from vcl import ParameterError
+
+                raise ParameterError("estimator", f"estimator 'none' needs the plant state, "
+                                     f"which {plant.name} neither measures nor outputs: "
+                                     "choose the standard or the incremental estimator")
+
+    def _state_known(self, plant) -> bool:
+        return bool(plant.measurable_state) or self._x_from_y is not None
+
+    def sample_time(self, p):
+        return float(p["Ts"])
+
+    def plant_changed(self, plant) -> None:
+        self._model_stale = True  # re-linearised at the next sample, where the plant is then
+
+    # ------------------------------------------------------------------ pieces
+    def _state(self, sig: Signals) -> np.ndarray | None:
+        if sig.x is not None:
+            return np.asarray(sig.x, dtype=float)
+        if self._x_from_y is not None and sig.outputs is not None:
+            return np.asarray(sig.outputs, dtype=float)[self._x_from_y]
+        return None
+
+    def _all_inputs(self, u_mv: np.ndarray) -> np.ndarray:
+        u = np.asarray(self.plant.u0(), dtype=float).copy()
+        u[self.mv_idx] = u_mv
+        return u
+
+    def _relinearise(self, sig: Signals, u_mv: np.ndarray) -> None:
+        plant = self.plant
+        x = self._state(sig)
+        if x is None:
+            x = np.asarray(plant.x0(), dtype=float)
+        nd = len(plant.disturbances)
+        d = np.zeros(nd)
+        if sig.d is not None and len(sig.d):
+            measured = [i for i, v in enumerate(plant.disturbances) if v.measured]
+            d[measured] = sig.d
+        self._model = plant_model(plant, x, self._all_inputs(u_mv), d,
+                                  self.sample_time(self.params), self.mv_idx, self.cv_idx)
+        self._model_stale = False
+        self._law_key = None
+
+    def _weights(self) -> Weights:
+        """The weights of the variables divided by the spans of their declared ranges."""
+        p, st = self.params, self.structure
+        ys = np.array([self._span(self.plant.outputs, c) for c in st.cvs]) ** -2
+        us = np.array([self._span(self.plant.inputs, m) for m in st.mvs]) ** -2
+        return Weights.of(ys * [p[f"Q_{c}"] for c in st.cvs], us * [p[f"R_{m}"] for m in st.mvs],
+                          ys * [p[f"S_{c}"] for c in st.cvs], ys * [p[f"W_{c}"] for c in st.cvs])
+
+    @staticmethod
+    def _span(variables, name: str) -> float:
+        v = next(v for v in variables if v.name == name)
+        span = float(v.range[1] - v.range[0])
+        return span if math.isfinite(span) and span > 0 else 1.0
+
+    def law(self) -> Law:
+        """The law of the present parameters and model (rebuilt when a weight or a gain
+        changed: live, some milliseconds)."""
+        p = self.params
+        keys = [k for k in p if k[:2] in ("Q_", "R_", "S_", "W_")] + ["lx", "ld", "lp"]
+        key = tuple(p[k] for k in keys)
+        if self._law is None or key != self._law_key:
+            C = self._model.C
+            Cp = np.linalg.pinv(C)
+            self._law = Law(self._model, self.variant_of(p), int(p["Np"]), int(p["Nc"]),
+                            self._weights(), Lx=p["lx"] * Cp, Ld=p["ld"] * Cp,
+                            Lp=p["lp"] * np.eye(C.shape[0]),
+                            estimator_form=("code", "printed")[int(p["estimator_form"])])
+            self._law_key = key
+            self._qp_key = None
+        return self._law
+
+    def bounds(self) -> Bounds:
+        p, st = self.params, self.structure
+
+        def lim(v: float) -> float:
+            return math.copysign(math.inf, v) if abs(v) >= NONE else v
+
+        return Bounds(np.array([lim(p[f"umin_{m}"]) for m in st.mvs]),
+                      np.array([lim(p[f"umax_{m}"]) for m in st.mvs]),
+                      np.array([lim(p[f"dumax_{m}"]) for m in st.mvs]),
+                      np.array([lim(p[f"ymin_{c}"]) for c in st.cvs]),
+                      np.array([lim(p[f"ymax_{c}"]) for c in st.cvs]), rho=float(p["rho"]))
+
+    def _qp_for(self, law: Law, b: Bounds) -> QP:
+        key = (b.kinds, int(self.params["solver"]))
+        if self._qp is None or self._qp_key != key:
+            self._qp = QP(law, b, SOLVER_NAMES[key[1]], tuple(self.structure.mvs),
+                          tuple(self.structure.cvs))
+            self._qp_key = key
+        return self._qp
+
+    # ------------------------------------------------------------------ sampling
+    def reset(self, sig: Signals) -> None:
+        u = np.asarray(sig.u, dtype=float)
+        self._relinearise(sig, u)
+        law = self.law()
+        x = self._state(sig)
+        if x is None:
+            x = np.asarray(self.plant.x0(), dtype=float)
+        self.mem = law.memory(x, u, np.asarray(sig.y, dtype=float))
+        self._first = True
+        self._notes = []
+        self._k = 0
+
+    def step(self, sig: Signals) -> np.ndarray:
+        if self.mem is None:
+            self.reset(sig)
+        u_now = np.asarray(sig.u, dtype=float)
+        if self._model_stale:
+            self._relinearise(sig, u_now)
+        law = self.law()
+        mem = self.mem
+        y = np.asarray(sig.y, dtype=float)
+        preview = np.asarray(sig.preview, dtype=float)
+        r0 = preview[0]
+        rows = preview[1:law.Np + 1]
+        if rows.shape[0] < law.Np:  # a shorter preview: hold its last row
+            rows = np.vstack([rows, np.tile(preview[-1], (law.Np - rows.shape[0], 1))])
+        xhat, dhat, phat = law.estimate(mem, self._state(sig))
+        th = law.theta(mem, xhat, dhat, phat, y, r0, rows)
+        self._k += 1
+        if self._first:
+            # Take-over: hold the MVs for one sample and record it (the incremental forms need
+            # the previous sample), so the first output is the one taken over from.
+            u = u_now
+            self._first = False
+            self._notes = []
+            U = np.tile(u, law.Nc)
+        else:
+            b = self.bounds()
+            if b.any:
+                sol = self._qp_for(law, b).solve(th, mem.u1, b)
+                if sol.ok:
+                    U = sol.U
+                    self._notes = ([f"t = {sig.t:.4g}: " + "; ".join(sol.active) + "."]
+                                   if sol.active else [])
+                else:
+                    U = np.tile(mem.u1, law.Nc)
+                    self._notes = [f"t = {sig.t:.4g} (sample {self._k}): the QP could not be "
+                                   f"solved ({sol.status}); the last feasible move is held."]
+            else:
+                U = law.K @ th
+                self._notes = []
+            u = U[:law.model.sizes[1]]
+        self.prediction = (law.Phi @ U + law.Gy @ th).reshape(law.Np, -1)
+        self.u_prediction = U.reshape(law.Nc, -1)
+        self.estimates = (dhat, phat)
+        law.advance(mem, xhat, dhat, phat, y, r0, u)
+        return u
+
+    def notes(self) -> list[str]:
+        return [*super().notes(), *self._notes]

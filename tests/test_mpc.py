@@ -1,0 +1,134 @@
+"""The MPC controller in the engine, on the nonlinear CSTR (controllers/mpc)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vcl.checks import check_controller
+from vcl.engine import ConfigError, Simulation
+from vcl.registry import Registry
+from vcl.signals import Signal
+
+REG = Registry.discover(entry_points=False)
+
+
+def cstr_loop(params: dict | None = None) -> Simulation:
+    """The CSTR at its steady state, the MPC closed on (c, h) with the set points there."""
+    cls = REG.controller("mpc")
+    params = dict(params or {})
+    own = {p.name for p in cls.parameters}  # per-CV and per-MV ones follow the structure
+    sim = Simulation(REG.plant("cstr")(), cls({k: v for k, v in params.items() if k in own}))
+    sim.set_controller_params({k: v for k, v in params.items() if k not in own})
+    sim.advance(1000)
+    y = sim.controller_signals().y
+    sim.set_signal("setpoint:c", Signal("constant", offset=float(y[0])))
+    sim.set_signal("setpoint:h", Signal("constant", offset=float(y[1])))
+    sim.set_mode("auto")
+    return sim
+
+
+def at(sim: Simulation, name: str, t: float) -> float:
+    cols, data = sim.history.table()
+    return float(data[np.argmin(np.abs(data[:, 0] - t)), cols.index(name)])
+
+
+def test_contract():
+    check_controller(REG.controller("mpc"))
+
+
+def test_row_and_choices_agree():
+    ctrl = REG.controller("mpc")({"row": 23})
+    assert (ctrl.params["method"], ctrl.params["state_eq"], ctrl.params["output_eq"],
+            ctrl.params["estimator"]) == (2, 1, 1, 1)
+    params, _ = type(ctrl).convert_params(ctrl.params, {"method": 4})
+    assert params["row"] == 47
+
+
+def test_method_I_is_offset_free_on_the_nonlinear_reactor():
+    """A step of the concentration's set point at 10 min and the inlet-flow step of Figure 4-2
+    (10 % of F0) at 40 min: the model is the linearisation at the start, so the mismatch is
+    real, and no offset remains."""
+    sim = cstr_loop({"row": 1})
+    c0 = at(sim, "c", 0.9)
+    sim.set_signal("setpoint:c", Signal("step", offset=c0, amplitude=-0.05, start=10))
+    sim.set_signal("disturbance:dF0", Signal("step", amplitude=0.01, start=40))
+    sim.advance(99_000)
+    assert abs(at(sim, "e_c", 39)) < 1e-5 and abs(at(sim, "e_h", 39)) < 1e-5
+    assert abs(at(sim, "e_h", 42)) > 1e-4  # the disturbance is felt
+    assert abs(at(sim, "e_c", 99)) < 1e-6 and abs(at(sim, "e_h", 99)) < 1e-6
+    assert at(sim, "F", 99) == pytest.approx(0.11, abs=1e-6)  # the outlet matches the inlet
+
+
+def test_method_II_standard_has_an_offset_under_the_disturbance():
+    """Row 13 (no integral state, standard forms, no estimator): Table 4-1 says it rejects no
+    disturbance; the level's offset under the inlet-flow step is there to see."""
+    sim = cstr_loop({"row": 13})
+    sim.set_signal("disturbance:dF0", Signal("step", amplitude=0.01, start=5))
+    sim.advance(60_000)
+    assert abs(at(sim, "e_h", 60) - at(sim, "e_h", 50)) < 1e-4  # settled...
+    assert abs(at(sim, "e_h", 60)) > 1e-2  # ...with an offset
+
+
+def test_take_over_is_bumpless_and_the_first_sample_holds():
+    sim = cstr_loop({"row": 4})
+    sim.set_signal("setpoint:c", Signal("constant", offset=0.85))
+    sim.advance(2500)
+    assert at(sim, "Tc", 1.9) == 300.0 and at(sim, "F", 1.9) == 0.1  # the first sample holds
+    assert at(sim, "Tc", 2.4) != 300.0  # then it acts
+
+
+def test_bounds_are_respected_and_said():
+    sim = cstr_loop({"row": 1, "umax_Tc": 300.3, "dumax_F": 0.002})
+    sim.set_signal("setpoint:c", Signal("step", offset=at(sim, "c", 0.9), amplitude=-0.05,
+                                        start=2))
+    sim.advance(6000)
+    cols, data = sim.history.table()
+    assert data[:, cols.index("Tc")].max() <= 300.3 + 1e-9
+    notes = sim.controller.notes()
+    assert any("Tc at its upper bound at move 1" in n for n in notes), notes
+    assert np.max(np.abs(np.diff(data[:, cols.index("F")]))) <= 0.002 + 1e-9
+
+
+def test_a_qp_that_cannot_be_solved_holds_the_last_move_and_says_why():
+    """An upper bound below the coolant temperature now, reachable only at 0.1 K per sample:
+    no first move meets both bounds."""
+    sim = cstr_loop({"row": 1})
+    sim.set_controller_params({"umax_Tc": 299.0, "dumax_Tc": 0.1})
+    sim.advance(3000)
+    assert at(sim, "Tc", 2.9) == 300.0
+    notes = " ".join(sim.controller.notes())
+    assert "could not be solved" in notes and "Tc" in notes and "held" in notes
+
+
+def test_live_weights_do_not_rebuild_structural_parameters_do():
+    sim = cstr_loop({"row": 1})
+    sim.advance(3000)
+    ctrl = sim.controller
+    law = ctrl.law()
+    sim.set_controller_params({"Q_c": 5.0})
+    assert sim.controller is ctrl
+    sim.advance(1000)
+    assert ctrl.law() is not law  # the law follows the weight
+    u = sim.probe()[0]
+    sim.set_controller_params({"Np": 20})
+    assert sim.controller is not ctrl and sim.controller.preview == 21
+    assert np.array_equal(sim.probe()[0], u)  # bumpless
+
+
+def test_plant_parameter_change_relinearises():
+    sim = cstr_loop({"row": 1})
+    sim.advance(2000)
+    A0 = sim.controller.law().model.A.copy()
+    sim.set_plant_params({"U": 60.0})
+    sim.advance(1000)
+    assert not np.allclose(sim.controller.law().model.A, A0)
+    sim.advance(60_000)
+    assert abs(at(sim, "e_c", 62.9)) < 1e-5  # and stays offset-free at the new heat transfer
+
+
+def test_estimator_none_needs_the_state():
+    # The DC motor's current is neither measured nor an output.
+    with pytest.raises(ConfigError, match="estimator"):
+        Simulation(REG.plant("dc_motor")(), REG.controller("mpc")({"row": 1}))
+    Simulation(REG.plant("dc_motor")(), REG.controller("mpc")({"row": 2}))
