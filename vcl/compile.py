@@ -2,8 +2,9 @@
 
 The plant's ``f``/``h`` and a continuous controller's ``deriv``/``output`` are traced once with
 CasADi symbols; the closed loop ``z = [x; xc]`` is stepped by an explicit RK table, and CasADi's
-``mapaccum`` repeats that step ``n`` times; the whole period is then expanded into one flat SX
-function with a single argument (`StepProgram.run_recorded`). One call per period (50 steps at
+``mapaccum`` repeats that step ``n`` times; for a step of up to `EXPAND_MAX` instructions the
+whole period is then expanded into one flat SX function with a single argument
+(`StepProgram.run_recorded`), while a large plant's period stays the repeated step. One call per period (50 steps at
 the defaults) replaces thousands of Python calls, which is what lets one process hold hundreds
 of sessions at real time. Live parameters are inputs of the compiled function, so changing one never
 recompiles; compiled functions are cached and shared by every session with the same structure.
@@ -37,7 +38,8 @@ from .plant import Plant
 from .solvers import ButcherTable, explicit_rk_step
 from .workers import lower_priority
 
-__all__ = ["Layout", "StepProgram", "compile_program", "chunk_shapes", "BLOW_UP", "PACKED_MAX"]
+__all__ = ["Layout", "StepProgram", "compile_program", "chunk_shapes", "BLOW_UP", "PACKED_MAX",
+           "EXPAND_MAX"]
 
 #: A state beyond this magnitude counts as a diverging run.
 BLOW_UP = 1e9
@@ -48,6 +50,22 @@ BLOW_UP = 1e9
 #: pattern of constant rows are an optimisation, bounded here. A packed function of the DC
 #: motor costs some 0.4 MB.
 PACKED_MAX = 32
+
+#: Instructions of one step up to which a period is expanded into one flat SX function. Above
+#: it the period stays CasADi's `mapaccum` of the step (MX), built in a fraction of the time and
+#: memory. Measured (26 warmed shapes, one period of 50 steps, PID in Auto):
+#:
+#: ==================  ============  ===========================  =====================
+#: step (instructions)  expanded      warm-up                      one period
+#: ==================  ============  ===========================  =====================
+#: 50 tanks (1,461)     yes / no      1.08 / 0.36 s                2.3 / 3.8 ms
+#: 500 tanks (13,161)   yes / no      5.9 / 0.7 s, +340 / +0 MB    9.1 / 8.4 ms
+#: 20 robots (13,490)   yes / no      3.7 / 2.5 s, +245 / +0 MB    6.0 / 10.5 ms
+#: ==================  ============  ===========================  =====================
+#:
+#: so a small step gains 1.7x from expansion at little cost, and a large one pays seconds and
+#: hundreds of MB per structure for at most 1.7x (the 50-robot swarm's warm-up: 34 s expanded).
+EXPAND_MAX = 5000
 
 
 def chunk_shapes(period: int, every: int) -> list[tuple[int, tuple[int, int]]]:
@@ -291,10 +309,8 @@ class StepProgram:
         S = ca.vertcat(*stages)
         T = t0 + self.dt * ca.DM(np.arange(n)).T
         zs, rec = self.repeated(n)(z0, T, S, ca.repmat(p, 1, n), ca.repmat(b, 1, n))
-        # expand(): the whole period as one flat SX program runs about twice as fast in CasADi's
-        # virtual machine as the nested MX calls of mapaccum.
         if record is None:
-            return ca.Function(f"packed{n}", [arg], [ca.vertcat(zs, rec)]).expand()
+            return self._finish(ca.Function(f"packed{n}", [arg], [ca.vertcat(zs, rec)]))
         first, every = record
         sel = list(range(first, n, every))
         # z at the start of step j is z0 for j = 0, else the state after step j - 1.
@@ -307,7 +323,13 @@ class StepProgram:
         total = ca.sum1(ca.sum2(ca.fabs(zs))) + ca.sum1(ca.sum2(ca.fabs(r_rec)))
         peak = ca.mmax(ca.fabs(zs))
         out = ca.vertcat(zs[:, -1], ca.vec(z_rec), ca.vec(r_rec), total, peak)
-        return ca.Function(f"recorded{n}", [arg], [out]).expand()
+        return self._finish(ca.Function(f"recorded{n}", [arg], [out]))
+
+    def _finish(self, fn: ca.Function) -> ca.Function:
+        """``fn`` expanded into one flat SX program, which runs up to twice as fast in CasADi's
+        virtual machine as the nested MX calls of mapaccum, where the step is small enough
+        for that to pay (`EXPAND_MAX`)."""
+        return fn.expand() if self.step.n_instructions() <= EXPAND_MAX else fn
 
 
 #: Packs the variants `StepProgram._call` found missing, one at a time, off the event loop.
