@@ -117,6 +117,15 @@ def check_plant(cls: type[Plant]) -> None:
     vals = fn(0.0, x0, u0, np.zeros(len(plant.disturbances)), *plant.param_vector())
     _require(all(np.all(np.isfinite(np.asarray(v))) for v in vals),
              "f, h or derive is not finite at x0, u0 with the default parameters")
+    ts = float(plant.sample_time())
+    _require(np.isfinite(ts) and ts >= 0, "sample_time must be 0 or positive")
+    if ts > 0:
+        _require(np.all(np.asarray(vals[0]) == 0), "a discrete plant's f must return zeros "
+                 "(it moves only at its samples, by update)")
+        xn = np.asarray(plant.update(0.0, x0, u0, np.zeros(len(plant.disturbances)),
+                                     plant.params), dtype=float)
+        _require(xn.shape == x0.shape and bool(np.all(np.isfinite(xn))),
+                 "update must give a finite state of the states' length")
     same = {s.name for s in plant.states} & out_names
     if same:
         ys = np.asarray(vals[1]).ravel()

@@ -372,6 +372,7 @@ class Simulation:
         self.u_hold = np.array([self.bias[v.name] for v in self.plant.inputs], dtype=float)
         self._delay = _Delay()
         self._next_sample = 0
+        self._plant_u: tuple[np.ndarray, np.ndarray] | None = None  # a discrete plant's held inputs
         self._pending: np.ndarray | None = None  # an overrun sample's late result
 
     @staticmethod
@@ -494,9 +495,17 @@ class Simulation:
                         break
                     self._controller_sample()
                 n = min(n, self._next_sample - self.k)
+            plant_steps = self._plant_steps()
+            if plant_steps:
+                # A discrete plant: hold its inputs over the sample, move it at the sample's end.
+                if self._plant_u is None:
+                    self._plant_u = self._plant_inputs()
+                n = min(n, (self.k // plant_steps + 1) * plant_steps - self.k)
             n = chunk_length(self.k, n, st.record_every)
             try:
                 rows.append(self._chunk(n))
+                if plant_steps and self.k % plant_steps == 0:
+                    self._plant_sample()
             except Diverged as exc:
                 # The chunks before the failing one are recorded too: hand them all over.
                 if rows:
@@ -505,6 +514,29 @@ class Simulation:
                 raise
             left -= n
         return np.concatenate(rows) if rows else np.empty((0, len(self.history.columns)))
+
+    def _plant_steps(self) -> int:
+        """Steps per sample of a discrete plant (0: a continuous plant)."""
+        ts = float(self.plant.sample_time())
+        return max(1, round(ts / self._settings.dt)) if ts > 0 else 0
+
+    def _plant_inputs(self) -> tuple[np.ndarray, np.ndarray]:
+        """The MVs and disturbances a discrete plant holds over the sample starting now."""
+        u, _ = self.probe()
+        d = np.array([float(self.signals[f"disturbance:{v.name}"](self.t))
+                      for v in self.plant.disturbances])
+        return u, d
+
+    def _plant_sample(self) -> None:
+        """``x(k+1) = update(x(k), u(k), d(k))`` of a discrete plant, exactly (no RK)."""
+        u, d = self._plant_u if self._plant_u is not None else self._plant_inputs()
+        self._plant_u = None
+        x = np.asarray(self.plant.update(self.t, self.x, u, d, self.plant.params),
+                       dtype=float).ravel()
+        if x.shape != self.x.shape or not np.all(np.isfinite(x)):
+            raise Diverged(f"t = {self.t:.4g} s: the plant's state is not finite after its "
+                           "sample; the run stops here (Clear to start again)")
+        self.x = x
 
     def sample_due(self) -> bool:
         """Whether a sampled controller in Auto must give its next MVs before the next step."""
@@ -696,7 +728,9 @@ class Simulation:
         if self.controller.sampled:
             self.controller.reset(sig)
             self.u_hold = self.probe()[0]
-            self._next_sample = self.k
+            # On a discrete plant the samples fall on the plant's: it moves only there.
+            steps = self._plant_steps()
+            self._next_sample = -(-self.k // steps) * steps if steps else self.k
             self._pending = None
             return
         xc, bias = self.controller.initial_state(sig, self.controller.params, self.settings.dt)

@@ -115,6 +115,19 @@ class Plant:
         """Initial state for the current parameters (zeros by default)."""
         return np.zeros(len(self.states))
 
+    def sample_time(self) -> float:
+        """Sample time of a discrete plant (0: continuous, the default).
+
+        A discrete plant moves only at its samples, by `update`; its `f` returns zeros (the
+        engine's RK steps between samples then hold the state) and `h` gives the outputs."""
+        return 0.0
+
+    def update(self, t: float, x: np.ndarray, u: np.ndarray, d: np.ndarray,
+               p: Mapping[str, float]) -> np.ndarray:
+        """The state at the next sample of a discrete plant, from the state, MVs and
+        disturbances held over this one (numbers, not symbols)."""
+        raise NotImplementedError
+
     def u0(self) -> np.ndarray:
         """The MVs at the start, Manual's first bias (zeros by default).
 

@@ -185,7 +185,7 @@ class MPC(Controller):
         self._x_from_y = ([outs.index(s) for s in states]
                           if set(states) <= set(outs) else None)
         base = list(type(self).parameters)
-        ts_plant = float(plant.sample_time()) if hasattr(plant, "sample_time") else 0.0
+        ts_plant = float(plant.sample_time())
         # A sample time that suits the plant: its own when it is discrete, else about 1/60 of
         # the time one response takes (the CSTR's minute).
         ts = ts_plant if ts_plant > 0 else float(plant.time_scale) / 60.0
@@ -218,6 +218,13 @@ class MPC(Controller):
         super().__init__(params, plant, structure, carry=carry)
         self.preview = int(self.params["Np"]) + 1
         if plant is not None:
+            ts_p = float(plant.sample_time())
+            ts = self.sample_time(self.params)
+            if ts_p > 0 and abs(round(ts / ts_p) * ts_p - ts) > 1e-9 * max(1.0, ts):
+                from vcl import ParameterError
+
+                raise ParameterError("Ts", f"the MPC's sample time ({ts:g}) must be a multiple "
+                                     f"of the plant's ({ts_p:g})")
             v = self.variant_of(self.params)
             if v.estimator == "none" and not self._state_known(plant):
                 from vcl import ParameterError

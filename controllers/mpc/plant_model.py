@@ -91,7 +91,9 @@ def _from_discrete(plant, mats, x, u, d, Ts, mv_idx, cv_idx) -> Model:
         raise ValueError("the MPC needs CVs that the MVs move only through the state (D = 0)")
     n = A.shape[0]
     others = [i for i in range(B.shape[1]) if i not in mv_idx]
-    g = B[:, others] @ u[others] + Bd @ d  # held inputs and disturbances
+    Bd = np.asarray(Bd, dtype=float).reshape(n, -1)
+    # Held inputs, and the disturbances the model knows (Bd's columns: the first ones).
+    g = B[:, others] @ u[others] + Bd @ d[:Bd.shape[1]]
     Ak, Bk, ck = np.eye(n), np.zeros((n, len(mv_idx))), np.zeros(n)
     for _ in range(k):
         Ak, Bk, ck = A @ Ak, A @ Bk + B[:, mv_idx], A @ ck + g

@@ -1,0 +1,144 @@
+"""Linear plants from matrices (plants/linear): presets, exact discrete simulation, TOML files,
+and the MPC on the seed's discrete reactor."""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+import pytest
+from vcl.plants.linear import load_toml_folder, plant_class
+from vcl.plants.linear.spec import PRESETS
+from vcl.plants.linear.toml_spec import LinearFileError, load_spec
+
+from vcl.checks import check_plant
+from vcl.controller import ControlStructure
+from vcl.engine import ConfigError, Simulation
+from vcl.registry import Registry
+from vcl.signals import Signal
+
+REG = Registry.discover(entry_points=False)
+
+
+def test_every_preset_keeps_the_contract_and_runs():
+    cls = REG.plant("linear")
+    check_plant(cls)
+    for preset in range(1, len(PRESETS) + 1):
+        sim = Simulation(cls({"preset": preset}), REG.controller("pid")())
+        sim.advance(3000)
+        cols, data = sim.history.table()
+        values = [j for j, c in enumerate(cols) if c not in ("r", "e") and c[:2] not in
+                  ("r_", "e_")]  # r and e are empty in Manual
+        assert np.all(np.isfinite(data[:, values]))
+
+
+def test_discrete_plant_moves_exactly_at_its_samples():
+    """Rawlings plant A under a unit step of u from t = 0: the engine's outputs on the record
+    grid equal the recursion x(k+1) = A x(k) + B u(k), held between samples."""
+    sim = Simulation(REG.plant("linear")({"preset": 4}), REG.controller("pid")())
+    sim.set_bias("u1", 1.0)
+    sim.advance(8000)
+    cols, data = sim.history.table()
+    A = np.array([[4 / 3, -2 / 3], [1, 0]])
+    C = np.array([-2 / 3, 1])
+    x, ys = np.zeros(2), []
+    for _ in range(8):
+        ys.append(C @ x)
+        x = A @ x + np.array([1.0, 0.0])
+    t, y = data[:, 0], data[:, cols.index("y1")]
+    for k in range(8):
+        inside = (t >= k - 1e-9) & (t < k + 1 - 1e-9)
+        assert np.all(y[inside] == pytest.approx(ys[k], abs=1e-14)), k
+
+
+def test_continuous_preset_matches_python_control():
+    sim = Simulation(REG.plant("linear")({"preset": 1}), REG.controller("pid")())
+    sim.set_bias("q1", 1.0)
+    sim.advance(3000)
+    cols, data = sim.history.table()
+    sys = control.ss([[-3, 2], [4, -5]], [[1], [0]], np.eye(2), 0)
+    t = data[:, 0]
+    ref = control.forced_response(sys, t, np.ones_like(t)).outputs
+    assert np.max(np.abs(data[:, cols.index("y1")] - ref[0])) < 1e-9
+    assert np.max(np.abs(data[:, cols.index("y2")] - ref[1])) < 1e-9
+
+
+def test_mpc_on_the_discrete_reactor_is_offset_free_with_a_gain_mismatch():
+    """Figure 4-2's experiment through the engine: the seed's CSTR with its plant's B 20 %
+    above the model's, row 1 with the weights of (4-102), set-point steps, then the
+    disturbance (4-101) at t = 175."""
+    sim = Simulation(REG.plant("linear")({"preset": 2, "gain": 1.2}),
+                     REG.controller("mpc")({"row": 1, "Np": 12, "Nc": 3}))
+    sim.set_structure(ControlStructure(("Tc", "F"), ("yc", "yh")))
+    assert sim.controller.params["Ts"] == 1.0  # the plant's own sample time
+    sim.set_controller_params({"Q_yc": 10, "Q_yh": 1, "S_yc": 10, "S_yh": 1, "R_Tc": 0.5,
+                               "R_F": 0.5})
+    sim.set_mode("auto")
+    sim.set_signal("setpoint:yc", Signal("step", amplitude=0.02, start=20))
+    sim.set_signal("setpoint:yh", Signal("step", amplitude=0.02, start=70))
+    sim.set_signal("disturbance:d", Signal("step", amplitude=1.0, start=175))
+    sim.advance(300_000)
+    cols, data = sim.history.table()
+    e = data[:, [cols.index("e_yc"), cols.index("e_yh")]]
+    t = data[:, 0]
+    assert np.max(np.abs(e[(t > 176) & (t < 185)])) > 1e-3  # the disturbance is felt
+    assert np.max(np.abs(e[t > 290])) < 1e-8  # and leaves no offset
+
+
+def test_mpc_sample_time_must_be_a_multiple_of_the_plants():
+    sim = Simulation(REG.plant("linear")({"preset": 5}), REG.controller("mpc")({"row": 1}))
+    with pytest.raises(ConfigError, match="multiple"):
+        sim.set_controller_params({"Ts": 1.5})
+        sim.set_mode("auto")
+
+
+GOOD = """title = "Two-state example"
+Ts = 0.5
+A = [[0.9, 0.1], [0.0, 0.8]]
+B = [[0.0], [0.5]]
+C = [[1.0, 0.0]]
+Bd = [1.0, 0.0]
+states = ["x1", { name = "x2", unit = "m" }]
+inputs = [{ name = "q", unit = "m3/s", range = [0.0, 2.0] }]
+outputs = ["level"]
+x0 = [0.1, 0.0]
+"""
+
+
+def test_toml_plant(tmp_path):
+    (tmp_path / "example.toml").write_text(GOOD)
+    reg = Registry()
+    load_toml_folder(reg, tmp_path)
+    assert not reg.problems, reg.problems
+    cls = reg.plant("example")
+    plant = cls()
+    assert plant.title == "Two-state example" and plant.sample_time() == 0.5
+    assert [v.name for v in plant.inputs] == ["q"] and plant.inputs[0].unit == "m3/s"
+    sim = Simulation(plant, REG.controller("pid")())
+    sim.set_bias("q", 1.0)
+    sim.advance(1000)  # two samples
+    assert np.allclose(sim.x, [[0.9, 0.1], [0, 0.8]] @ (np.array([0.09, 0.5])) + [0, 0.5])
+
+
+@pytest.mark.parametrize(("text", "line", "key", "words"), [
+    (GOOD.replace("B = [[0.0], [0.5]]", "B = [[0.0]]"), 4, "B", "has 1 rows"),
+    (GOOD.replace("C = [[1.0, 0.0]]", "C = [[1.0, nan]]"), 5, "C", "finite"),
+    (GOOD + "Foo = 1\n", 11, "Foo", "unknown key"),
+    (GOOD.replace("x0 = [0.1, 0.0]", "x0 = [0.1]"), 10, "x0", "one per state"),
+    (GOOD.replace('outputs = ["level"]', 'outputs = ["r"]'), 9, "outputs", "reserved"),
+    (GOOD.replace("Ts = 0.5", "Ts = 0.5 0.5"), 2, "", "not valid TOML"),
+])
+def test_malformed_toml_is_named_by_file_line_and_key(tmp_path, text, line, key, words):
+    path = tmp_path / "broken.toml"
+    path.write_text(text)
+    with pytest.raises(LinearFileError) as info:
+        load_spec(path)
+    err = info.value
+    assert (err.line, err.key) == (line, key), str(err)
+    assert words in str(err) and str(err).startswith(f"{path}:{line}: ")
+    reg = Registry()
+    load_toml_folder(reg, tmp_path)  # a broken file is a load problem, never a crash
+    assert [p.origin for p in reg.problems] == [str(path)] and not reg.plants
+
+
+def test_plant_class_keeps_the_contract():
+    check_plant(plant_class(PRESETS[6], "plant_c_copy"))
