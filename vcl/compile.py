@@ -4,10 +4,11 @@ The plant's ``f``/``h`` and a continuous controller's ``deriv``/``output`` are t
 CasADi symbols; the closed loop ``z = [x; xc]`` is stepped by an explicit RK table, and CasADi's
 ``mapaccum`` repeats that step ``n`` times; for a step of up to `EXPAND_MAX` instructions the
 whole period is then expanded into one flat SX function with a single argument
-(`StepProgram.run_recorded`), while a large plant's period stays the repeated step. One call per period (50 steps at
-the defaults) replaces thousands of Python calls, which is what lets one process hold hundreds
-of sessions at real time. Live parameters are inputs of the compiled function, so changing one never
-recompiles; compiled functions are cached and shared by every session with the same structure.
+(`StepProgram.run_recorded`), while a large plant's period stays the repeated step. One call
+per period (50 steps at the defaults) replaces thousands of Python calls, which is what lets
+one process hold hundreds of sessions at real time. Live parameters are inputs of the compiled
+function, so changing one never recompiles; compiled functions are cached and shared by every
+session with the same structure.
 
 Layout of one step's inputs:
 
