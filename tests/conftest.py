@@ -74,14 +74,22 @@ class LabClient:
         ``http://host:port`` of the server.
     session
         A session id to resume, or None for a new session.
+    lab, name
+        The lab to open (``/lab/NAME/`` of ``vcl serve --labs``) and the student's name.
     """
 
-    def __init__(self, base_url: str, session: str | None = None) -> None:
+    def __init__(self, base_url: str, session: str | None = None, lab: str | None = None,
+                 name: str | None = None) -> None:
         self.url = base_url.replace("http://", "ws://", 1) + "/ws"
         self._stack = contextlib.ExitStack()
         self.ws = self._stack.enter_context(connect(self.url, max_size=None, open_timeout=10))
         self.messages: list[dict[str, Any]] = []
-        self.send({"type": "hello", "session": session})
+        hello: dict[str, Any] = {"type": "hello", "session": session}
+        if lab is not None:
+            hello["lab"] = lab  # a lab of `vcl serve --labs DIR`
+        if name is not None:
+            hello["name"] = name
+        self.send(hello)
         self.welcome = self.wait("welcome")
         self.session: str = self.welcome["session"]
 

@@ -206,7 +206,12 @@ def test_serve_prints_the_address_and_serves_the_page(tmp_path):
         with urllib.request.urlopen(url + "/api/catalog", timeout=30) as res:
             catalog = json.loads(res.read().decode())
         assert "first_order" in json.dumps(catalog["plants"])  # --plugins reached the server
-        assert catalog["locks"] == {"mode": "manual"}  # and so did --lock
+        from websockets.sync.client import connect
+
+        with connect(url.replace("http://", "ws://") + "/ws", max_size=None) as ws:
+            ws.send(json.dumps({"type": "hello", "session": None}))
+            welcome = json.loads(ws.recv(timeout=30))
+        assert welcome["state"]["locks"] == {"mode": "manual"}  # and so did --lock
     finally:
         proc.terminate()
         proc.wait(timeout=20)

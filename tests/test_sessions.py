@@ -380,14 +380,17 @@ def special_server(tmp_path_factory):
 
 def test_locks_are_announced_and_enforced(special_server, lab):
     c = lab(special_server)
-    assert c.welcome["state"]["locks"] == {"mode": "manual", "plant_params": True}
-    assert c.welcome["catalog"]["locks"] == {"mode": "manual", "plant_params": True}
+    # --lock plant_params=true is the lab that locks every parameter of the plant in use.
+    locks = c.welcome["state"]["locks"]
+    plant = c.welcome["state"]["plant_params"]
+    assert locks == {"mode": "manual",
+                     "params": {f"plant.{name}": {"locked": True} for name in plant}}
     c.send({"type": "set_mode", "mode": "auto"})
     err = c.wait("error")
     assert err["field"] == "mode" and "locked by the instructor" in err["message"]
     c.send({"type": "set_params", "target": "plant", "values": {"J": 0.02}})
     err = c.wait("error")
-    assert err["field"] == "values" and "locked by the instructor" in err["message"]
+    assert err["field"] == "plant.J" and "locked by the instructor" in err["message"]
     st = c.request({"type": "set_params", "target": "controller", "values": {"Kc": 3}})
     assert st["mode"] == "manual" and st["plant_params"]["J"] == 0.01
     assert st["controller_params"]["Kc"] == 3

@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+from collections.abc import Sequence
 from datetime import UTC, datetime
 
 import numpy as np
@@ -54,12 +55,15 @@ def _num(v: float) -> str:
     return f"{v:.10g}"
 
 
-def header_lines(sim: Simulation, now: datetime | None = None) -> list[str]:
-    """The ``#`` comment lines that open both export formats."""
+def header_lines(sim: Simulation, now: datetime | None = None,
+                 lab: Sequence[str] = ()) -> list[str]:
+    """The ``#`` comment lines that open both export formats; ``lab``: the session's lab lines
+    (`vcl.labs.export_lines`, without their ``# ``)."""
     now = now or datetime.now(UTC)
     p, c = sim.plant, sim.controller
     lines = [
         "# VCL (virtual control laboratory) export",
+        *(f"# {line}" for line in lab),
         f"# plant: {p.name} ({p.title})",
         f"# controller: {c.name} ({c.title})",
     ]
@@ -102,7 +106,7 @@ def header_lines(sim: Simulation, now: datetime | None = None) -> list[str]:
     return lines
 
 
-def to_csv(sim: Simulation, now: datetime | None = None) -> str:
+def to_csv(sim: Simulation, now: datetime | None = None, lab: Sequence[str] = ()) -> str:
     """The run as CSV: header comments, the header row, then the data (NaN as an empty cell).
 
     Parameters
@@ -111,10 +115,12 @@ def to_csv(sim: Simulation, now: datetime | None = None) -> str:
         The simulation to export (not changed).
     now
         Export time written in the header; the current UTC time when omitted.
+    lab
+        Lines that say which lab the run belongs to (`vcl.labs.export_lines`).
     """
     cols, data = sim.history.table()
     buf = io.StringIO()
-    buf.write("\n".join(header_lines(sim, now)) + "\n")
+    buf.write("\n".join(header_lines(sim, now, lab)) + "\n")
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(cols)
     # NaN marks a column that did not exist in that part of the run (r and e in Manual).
@@ -123,11 +129,12 @@ def to_csv(sim: Simulation, now: datetime | None = None) -> str:
     return buf.getvalue()
 
 
-def to_ascii(sim: Simulation, now: datetime | None = None, width: int = 15) -> str:
+def to_ascii(sim: Simulation, now: datetime | None = None, width: int = 15,
+             lab: Sequence[str] = ()) -> str:
     """The run as fixed-width text columns (the same header comments; NaN written as ``nan``)."""
     cols, data = sim.history.table()
     out = io.StringIO()
-    out.write("\n".join(header_lines(sim, now)) + "\n")
+    out.write("\n".join(header_lines(sim, now, lab)) + "\n")
     width = max(width, max((len(c) for c in cols), default=0) + 1)
     out.write("".join(c.rjust(width) for c in cols).rstrip() + "\n")
     fmt = f"%{width}.8g"

@@ -78,6 +78,7 @@ class Welcome(_Out):
     resumed: bool
     catalog: dict[str, Any]
     state: State
+    lab: dict[str, Any]  # `vcl.labs.Lab.summary`: title, experiment, what is hidden, checks
 
 
 class Frame(_Out):

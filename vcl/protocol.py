@@ -43,10 +43,15 @@ class SignalModel(_Msg):
 
 
 class Hello(_Msg):
-    """First message of a connection; ``session`` resumes a session within its grace period."""
+    """First message of a connection; ``session`` resumes a session within its grace period.
+
+    ``lab`` names the lab of the page (``/lab/NAME/``; None: the lab of ``/``), ``name`` the
+    student's name when one was typed (the lab may tie its per-student draws to it)."""
 
     type: Literal["hello"]
     session: str | None = None
+    lab: str | None = Field(default=None, pattern=r"^[a-z0-9][a-z0-9_-]{0,63}$")
+    name: str | None = Field(default=None, min_length=1, max_length=64)
 
 
 class Run(_Msg):

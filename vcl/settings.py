@@ -97,7 +97,11 @@ class Settings(BaseSettings):
     default_plant, default_controller
         Module a new session starts with (the first registered when absent).
     locks
-        Instructor locks (`Locks`).
+        Instructor locks (`Locks`): the lab they stand for is served at ``/``
+        (`vcl.labs.lab_from_locks`).
+    labs
+        A folder of lab files (``vcl serve --labs DIR``): each is served at ``/lab/NAME/`` and
+        ``/`` lists them (`vcl.labs.LabStore`). Not together with ``locks``.
     """
 
     model_config = SettingsConfigDict(env_prefix="VCL_", env_nested_delimiter="__",
@@ -124,6 +128,7 @@ class Settings(BaseSettings):
     default_controller: str = "pid"
     log_level: str = "info"
     locks: Locks = Field(default_factory=Locks)
+    labs: Path | None = None
 
 
 @lru_cache

@@ -36,7 +36,8 @@ function makeBinder(onSetpoint) {
     let until = 0;
     const send = throttle((v) => onSetpoint(o.pv, v), 50);
     const set = (v) => {
-      if (!Number.isFinite(v)) return;
+      // A set point the lab fixes (main.js marks its handle): the server would refuse it.
+      if (!Number.isFinite(v) || element.getAttribute("aria-disabled") === "true") return;
       local = Number(v.toPrecision(6));
       until = performance.now() + 800; // hold the user's value until frames catch up
       send(local);
@@ -52,6 +53,7 @@ function makeBinder(onSetpoint) {
     };
     element.setAttribute("role", "slider");
     element.setAttribute("tabindex", "0");
+    element.dataset.pv = o.pv ?? "";
     element.setAttribute("aria-labelledby", o.labelId);
     element.setAttribute("aria-orientation", o.orientation ?? "horizontal");
     element.classList.add("setpoint-handle");

@@ -272,7 +272,8 @@ export class Chart {
     const out = [];
     // `optional`: drawn only where it was recorded (r and e exist in Auto only)
     const add = (col, pane, label, color, unit, line = {}, optional = true, short = label) => {
-      if (col in src.data) out.push({ col, pane, label, short, color: color ?? "#888", unit: unit ?? "", line, optional });
+      // A lab may hide traces (this.hidden: column names, set by lab.js).
+      if (col in src.data && !this.hidden?.has(col)) out.push({ col, pane, label, short, color: color ?? "#888", unit: unit ?? "", line, optional });
     };
     const addVar = (name, pane) => add(name, pane, labelOf(vars[name], name), vars[name]?.color, vars[name]?.unit,
       { width: 2 }, false, vars[name]?.label ?? name);

@@ -2,7 +2,11 @@
 // Every inbound message is re-dispatched as a DOM event "vcl:<type>" so that any script
 // (the analysis tab, a plant's animation) can listen without knowing about the socket.
 
-const SESSION_KEY = "vcl.session";
+// The page's lab (templates/index.html, body data-lab) and the name typed on the start page
+// (?student=...): both go with the hello. One session per lab and tab.
+const LAB = document.body?.dataset.lab || "free";
+const STUDENT = new URLSearchParams(location.search).get("student")?.trim().slice(0, 64) || null;
+const SESSION_KEY = LAB === "free" ? "vcl.session" : `vcl.session.${LAB}`;
 
 // Close code of a connection whose session was opened in another tab (docs/protocol.md).
 export const REPLACED_CODE = 4000;
@@ -39,7 +43,10 @@ export function connect({ onStatus, onReplaced } = {}) {
     onStatus?.("connecting");
     ws.addEventListener("open", () => {
       retry = 0;
-      ws.send(JSON.stringify({ type: "hello", session: sessionStorage.getItem(SESSION_KEY) }));
+      const hello = { type: "hello", session: sessionStorage.getItem(SESSION_KEY) };
+      if (LAB !== "free") hello.lab = LAB;
+      if (STUDENT) hello.name = STUDENT;
+      ws.send(JSON.stringify(hello));
       for (const m of queue) ws.send(m);
       queue = [];
       onStatus?.("connected");

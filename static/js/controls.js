@@ -38,17 +38,28 @@ function numberProblem(input, p) {
   return null;
 }
 
-/** Human words for the instructor's locks of the state ("Manual only", "plant parameters fixed"). */
-export function lockSummary(locks) {
+/**
+ * Human words for what the lab holds (state.locks, `vcl.labs.Rules.describe`): "Manual only",
+ * "plant fopdt only", "3 parameters locked". The server refuses exactly these.
+ */
+export function lockSummary(locks, state = null) {
   if (!locks) return [];
-  if (Array.isArray(locks)) return locks.map((k) => `${k.replaceAll("_", " ")} fixed`);
   const words = [];
-  for (const [key, v] of Object.entries(locks)) {
-    if (!v) continue;
-    if (key === "mode") words.push(`${v === "auto" ? "Auto" : "Manual"} only`);
-    else if (key === "plant" || key === "controller") words.push(typeof v === "string" ? `${key} ${v} only` : `${key} fixed`);
-    else if (key.endsWith("_params")) words.push(`${key.replace("_params", "")} parameters fixed`);
-    else words.push(`${key.replaceAll("_", " ")} fixed`);
+  if (locks.mode) words.push(`${locks.mode === "auto" ? "Auto" : "Manual"} only`);
+  if (locks.plant) words.push(`plant ${locks.plant} only`);
+  if (locks.controller) words.push(`controller ${locks.controller} only`);
+  if (locks.pairing) words.push("pairing fixed");
+  if (locks.speed !== undefined) words.push(`speed ${locks.speed}× fixed`);
+  if (locks.signals?.length) words.push(`${locks.signals.map((t) => t.replace(":", " ")).join(", ")} fixed`);
+  for (const target of ["plant", "controller"]) {
+    const held = Object.entries(locks.params ?? {}).filter(([k]) => k.startsWith(`${target}.`));
+    const names = (rule) => held.filter(([, r]) => rule(r)).map(([k]) => k.slice(target.length + 1));
+    const locked = names((r) => r.locked);
+    const bounded = names((r) => !r.locked);
+    const all = Object.keys(state?.[`${target}_params`] ?? {});
+    if (locked.length && locked.length === all.length) words.push(`${target} parameters fixed`);
+    else if (locked.length) words.push(`${target} ${locked.join(", ")} fixed`);
+    if (bounded.length) words.push(`${target} ${bounded.join(", ")} within narrower ranges`);
   }
   return words;
 }
@@ -62,18 +73,20 @@ export function isShown(p, values) {
   });
 }
 
-/** Does `locks` (a list of names, or a map name -> note) lock `key`? Returns the note or null. */
-export function lockNote(locks, ...keys) {
-  if (!locks) return null;
-  for (const key of keys) {
-    if (Array.isArray(locks) && locks.includes(key)) return "Locked by the instructor";
-    if (!Array.isArray(locks) && locks[key]) {
-      const v = locks[key];
-      if (key === "mode") return `Locked in ${v === "auto" ? "Auto" : "Manual"} by the instructor`;
-      return typeof v === "string" ? `Locked by the instructor (${v} only)` : "Locked by the instructor";
-    }
-  }
-  return null;
+/** The note of a lab's lock on `key` (mode, plant, controller, pairing), or null when free. */
+export function lockNote(locks, key) {
+  const v = locks?.[key];
+  if (!v) return null;
+  if (key === "mode") return `Locked in ${v === "auto" ? "Auto" : "Manual"} by the instructor`;
+  return typeof v === "string" ? `Locked by the instructor (${v} only)` : "Locked by the instructor";
+}
+
+/** The note of the lab's hold on parameter `key` ("plant.K"): locked, or its narrower range. */
+export function paramNote(locks, key, unit = "") {
+  const rule = locks?.params?.[key];
+  if (!rule) return { locked: false, note: null };
+  if (rule.locked) return { locked: true, note: "Locked by the instructor" };
+  return { locked: false, note: `In this lab: ${fmt(rule.min, 6)} … ${fmt(rule.max, 6)}${unit ? " " + unit : ""}` };
 }
 
 export class Controls {
@@ -382,15 +395,15 @@ export class Controls {
         entry.slider.value = toSlider(entry.param, v);
         entry.slider.setAttribute("aria-valuetext", `${fmt(v)} ${entry.param.unit}`.trim());
       }
-      const note = lockNote(locks, key, name, `${target}_params`, target === "plant" ? "plant" : "controller");
-      this.setLocked(entry, note);
+      const hold = paramNote(locks, key, entry.param.unit);
+      this.setLocked(entry, hold.locked ? hold.note : null, hold.note);
     }
     const auto = state.mode === "auto";
     const manualBtn = document.getElementById("mode-manual");
     const autoBtn = document.getElementById("mode-auto");
     manualBtn.setAttribute("aria-pressed", String(!auto));
     autoBtn.setAttribute("aria-pressed", String(auto));
-    const words = lockSummary(locks);
+    const words = lockSummary(locks, state);
     const lockNotice = document.getElementById("lock-notice");
     lockNotice.hidden = !words.length;
     lockNotice.textContent = words.length ? `Instructor locks: ${words.join(", ")}` : "";
@@ -417,7 +430,6 @@ export class Controls {
     for (const [mv, b] of Object.entries(state.bias ?? {})) {
       const input = document.getElementById(`bias-${mv}`);
       if (input && input !== active) input.value = fmt(b, 6);
-      if (input) input.disabled = !!lockNote(locks, "bias");
     }
     for (const note of document.querySelectorAll(".setpoint-note")) {
       // The set point acts only in Auto: in Manual the loop is open and it waits.
@@ -428,13 +440,13 @@ export class Controls {
       const input = document.getElementById(`sp-${loop.pv}`);
       const sig = state.signals?.[`setpoint:${loop.pv}`];
       if (input && input !== active && sig) input.value = fmt(sig.kind === "constant" ? sig.offset : sig.offset, 6);
-      if (input) input.disabled = !!lockNote(locks, "setpoint");
+      if (input) input.disabled = !!locks?.signals?.includes(`setpoint:${loop.pv}`);
     }
     for (const btn of document.querySelectorAll("#controller-actions button")) {
       // One action at a time: the server refuses a second while the first runs. An action that
       // failed for these plant and controller settings stays off, with the reason, until they change.
       const why = this.refused[this.actionKey(btn.dataset.action)];
-      btn.disabled = !!ctrlNote || !!lockNote(locks, "actions") || !!state.action || !!why;
+      btn.disabled = !!locks?.actions || !!state.action || !!why;
       const reason = document.getElementById(`action-reason-${btn.dataset.action}`);
       if (reason) {
         reason.hidden = !why;
@@ -443,11 +455,12 @@ export class Controls {
     }
   }
 
-  setLocked(entry, note) {
+  /** Disable a locked parameter's controls; `title` says why, or gives a bounded one's range. */
+  setLocked(entry, note, title = note) {
     entry.input.disabled = !!note;
     if (entry.slider) entry.slider.disabled = !!note;
     entry.field.classList.toggle("locked", !!note);
-    entry.field.title = note ?? "";
+    entry.field.title = title ?? "";
   }
 
   /** Show an error from the server next to the control it concerns; true when one was found. */

@@ -8,13 +8,14 @@ const $ = (id) => document.getElementById(id);
 export function showDocs(catalog, state, shown) {
   const plant = byName(catalog.plants)[state.plant];
   const ctrl = byName(catalog.controllers)[state.controller];
-  if (plant && shown.plant !== plant.name) {
+  // A lab may leave the Plant or Controller tab out of the page: nothing to fill then.
+  if (plant && shown.plant !== plant.name && $("plant-doc")) {
     $("plant-doc").innerHTML = plant.doc_html ?? "";
     if (!plant.doc_html) $("plant-doc").append(el("pre", { text: plant.doc ?? "" }));
     $("plant-param-table").replaceChildren(paramTable(plant.parameters ?? []));
     shown.plant = plant.name;
   }
-  if (ctrl && shown.controller !== ctrl.name) {
+  if (ctrl && shown.controller !== ctrl.name && $("controller-doc")) {
     $("controller-doc").innerHTML = ctrl.doc_html ?? "";
     if (!ctrl.doc_html) $("controller-doc").append(el("pre", { text: ctrl.doc ?? "" }));
     shown.controller = ctrl.name;
@@ -71,6 +72,7 @@ export function poly(coeffs, v = "s") {
 
 function showTransferFunction(state) {
   const root = $("controller-tf");
+  if (!root) return;
   const tfs = state.transfer_functions;
   if (!tfs?.length) {
     root.replaceChildren(el("p", { text: "This controller has no transfer function (for example a predictive controller)." }));

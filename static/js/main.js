@@ -12,6 +12,7 @@ import { initTabs } from "./tabs.js";
 import { showDocs } from "./docs.js";
 import { initDock } from "./dock.js";
 import { byName, loopColumns } from "./util.js";
+import { applyLab, lockSetpointHandles } from "./lab.js";
 
 const status = new Status();
 const link = connect({ onStatus: (s) => status.connection(s), onReplaced: showReplaced });
@@ -92,6 +93,7 @@ function applyState(state) {
     app.chart.configure(plant, state);
   }
   app.animation.setState(state);
+  lockSetpointHandles(state);
   const closed = state.mode === "auto";
   status.loop(closed);
   status.running(!!state.running);
@@ -124,6 +126,7 @@ function showStopped(text) {
 }
 
 on("welcome", (msg) => {
+  applyLab(app, msg.lab);
   app.catalog = msg.catalog;
   app.epoch = null;
   app.chart.reset([]);

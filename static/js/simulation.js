@@ -41,6 +41,7 @@ export class SimulationTab {
     $("gen-target").addEventListener("change", () => {
       this.setPending(false);
       this.showSignal(this.state, true);
+      this.lockGenerator(this.state);
     });
     // A whole signal at a time: number fields wait for Enter or Apply signal (no intermediate
     // shapes reach the plant); a new kind alone applies at once when nothing else is pending.
@@ -316,9 +317,19 @@ export class SimulationTab {
       sel.value = opts.some((o) => o[0] === prev) ? prev : opts[0]?.[0] ?? "";
       sel.dataset.key = key;
     }
-    const locked = state.locks && (Array.isArray(state.locks) ? state.locks.includes("signals") : state.locks.signals);
-    for (const n of $("generator").querySelectorAll("input,select")) n.disabled = !!locked;
+    this.lockGenerator(state);
     this.showSignal(state);
+    // A lab may fix the speed (state.locks.speed): the server refuses another.
+    $("speed-select").disabled = state.locks?.speed !== undefined;
+  }
+
+  /** A signal the lab fixes (state.locks.signals) cannot be edited; the others stay free. */
+  lockGenerator(state) {
+    const locked = !!state?.locks?.signals?.includes($("gen-target").value);
+    for (const n of $("generator").querySelectorAll("input,select,button")) {
+      if (n.id !== "gen-target") n.disabled = locked;
+    }
+    $("generator").dataset.locked = String(locked);
   }
 
   /** Edits not applied yet: say so beside Apply signal (and keep them through state messages). */

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import errno
 import socket
+from pathlib import Path
 
 from ._common import CommandError, add_plugins_option
 
@@ -30,6 +31,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="port to listen on (default: VCL_PORT, else 8000; 0 picks a free one)")
     add_plugins_option(p)
     p.add_argument("--lock", metavar="KEY=VALUE", action="append", default=[], help=LOCK_HELP)
+    p.add_argument("--labs", metavar="DIR", type=Path, default=None,
+                   help="serve every lab file (*.toml) of DIR at /lab/NAME/, with a start "
+                   "page at / that lists them (see docs/instructors.md; `vcl lab new` writes "
+                   "an example)")
     p.add_argument("--grace-period", type=float, default=None, metavar="SECONDS",
                    help="how long a closed tab's session is kept for a reload (default 60)")
 
@@ -89,6 +94,12 @@ def run(args: argparse.Namespace) -> int:
     for folder in args.plugins:
         if not folder.is_dir():
             raise CommandError(f"--plugins {folder}: no such folder")
+    if args.labs is not None and not args.labs.is_dir():
+        raise CommandError(f"--labs {args.labs}: no such folder")
+    if args.labs is not None and args.lock:
+        # One way of fixing a lab, not two: a --lock is a lab of its own.
+        raise CommandError("--lock and --labs do not go together: write the locks into the "
+                           "lab files (docs/instructors.md)")
     from ..web.server import serve, settings_from_args
 
     try:

@@ -1,9 +1,9 @@
 """Inbound messages of a session: one handler per `vcl.protocol` message, chosen by `match`.
 
-A handler checks the instructor's locks, applies the change to the simulation (through the
-compile worker when it may need a new compiled structure, `prepared`) and answers with the
-state. Raising one of `vcl.sessions.errors.HANDLED_ERRORS` turns into an "error" message naming
-the field; nothing else changes.
+A handler checks what the session's lab holds (`vcl.labs.Rules`), applies the change to the
+simulation (through the compile worker when it may need a new compiled structure, `prepared`)
+and answers with the state. Raising one of `vcl.sessions.errors.HANDLED_ERRORS` turns into an
+"error" message naming the field; nothing else changes.
 """
 
 from __future__ import annotations
@@ -18,7 +18,6 @@ from ..controller import ControlStructure
 from ..engine import ConfigError, Simulation
 from ..protocol import dumps
 from ..signals import Signal
-from .errors import Locked
 
 if TYPE_CHECKING:
     from .session import Session
@@ -34,7 +33,7 @@ async def handle(session: Session, msg: Any) -> None:
 
     Raises
     ------
-    ConfigError, ParameterError, UnknownModule, Locked, ValueError
+    ConfigError, ParameterError, UnknownModule, LabLocked, ValueError
         Turned into an "error" message by the connection; nothing else changes.
     """
     match msg:
@@ -48,6 +47,7 @@ async def handle(session: Session, msg: Any) -> None:
         case pm.Clear():
             _on_clear(session, msg)
         case pm.SetSpeed():
+            session.lab.rules.check_speed(float(msg.factor))
             session.speed = float(msg.factor)
             session.send_state()
         case pm.SetParams():
@@ -66,6 +66,7 @@ async def handle(session: Session, msg: Any) -> None:
             session.sim.set_bias(msg.mv, msg.value)
             session.send_state()
         case pm.SetSignal():
+            session.lab.rules.check_signal(msg.target)
             session.sim.set_signal(msg.target, _signal(msg.signal.model_dump()))
             session.send_state()
         case pm.SetSetpoint():
@@ -122,10 +123,8 @@ def _on_clear(session: Session, msg: Any) -> None:
     session.request_analysis()
 
 async def _on_set_params(session: Session, msg: Any) -> None:
-    locks = session.manager.settings.locks
-    locked = locks.plant_params if msg.target == "plant" else locks.controller_params
-    if locked:
-        raise Locked("values", f"changing the {msg.target} parameters")
+    module = session.sim.plant if msg.target == "plant" else session.sim.controller
+    session.lab.rules.check_params(msg.target, module, msg.values)
 
     def change(sim: Simulation) -> None:
         if msg.target == "plant":
@@ -156,20 +155,19 @@ def _structural(session: Session, target: str, values: dict[str, float]) -> bool
             return False
     return False
 
-def _check_swap(session: Session, kind: str, lock: str | None, name: str) -> None:
-    """Refuse a plant or controller swap that a lock forbids or a running action needs."""
-    if lock is not None and name != lock:
-        raise Locked("name", f"the {kind} ({lock})")
+def _check_swap(session: Session, kind: str, name: str) -> None:
+    """Refuse a plant or controller swap that the lab forbids or a running action needs."""
+    session.lab.rules.check_swap(kind, name)
     if session.action is not None:
         raise ConfigError("name", f"the action {session.action!r} is still running")
 
 async def _on_set_plant(session: Session, msg: Any) -> None:
-    _check_swap(session, "plant", session.manager.settings.locks.plant, msg.name)
+    _check_swap(session, "plant", msg.name)
     cls = session.manager.registry.plant(msg.name)
     if cls is type(session.sim.plant):
         session.send_state()
         return
-    lock = session.manager.settings.locks.mode
+    lock = session.lab.rules.mode_lock
 
     def change(sim: Simulation) -> None:
         sim.set_plant(cls)
@@ -181,7 +179,7 @@ async def _on_set_plant(session: Session, msg: Any) -> None:
     session.changed()
 
 async def _on_set_controller(session: Session, msg: Any) -> None:
-    _check_swap(session, "controller", session.manager.settings.locks.controller, msg.name)
+    _check_swap(session, "controller", msg.name)
     cls = session.manager.registry.controller(msg.name)
     if cls is not type(session.sim.controller):
         await prepared(session, f"switching to the controller {cls.title or cls.name}",
@@ -189,24 +187,20 @@ async def _on_set_controller(session: Session, msg: Any) -> None:
     session.changed()
 
 async def _on_set_mode(session: Session, msg: Any) -> None:
-    lock = session.manager.settings.locks.mode
-    if lock is not None and msg.mode != lock:
-        raise Locked("mode", f"the mode ({lock})")
+    session.lab.rules.check_mode(msg.mode)
     if msg.mode != session.sim.mode:
         await prepared(session, "closing the loop" if msg.mode == "auto" else
                              "opening the loop", lambda sim: sim.set_mode(msg.mode))
     session.changed()
 
 async def _on_set_pairing(session: Session, msg: Any) -> None:
-    if session.manager.settings.locks.pairing:
-        raise Locked("pairing", "the pairing")
+    session.lab.rules.check_pairing()
     loops = tuple((mv, pv) for mv, pv in msg.pairing)
     await prepared(session, "re-pairing the loops", lambda sim: sim.set_pairing(loops))
     session.changed()
 
 async def _on_set_structure(session: Session, msg: Any) -> None:
-    if session.manager.settings.locks.pairing:
-        raise Locked("pairing", "the control structure")
+    session.lab.rules.check_pairing("the control structure")
     structure = ControlStructure(tuple(msg.mvs), tuple(msg.cvs))
     await prepared(session, "changing the control structure",
                          lambda sim: sim.set_structure(structure))
@@ -218,6 +212,7 @@ def _on_set_setpoint(session: Session, msg: Any) -> None:
     if pv not in pvs:
         raise ConfigError("pv", f"{pv!r} is not a process variable of a loop "
                           f"(loops: {', '.join(pvs)})")
+    session.lab.rules.check_signal(f"setpoint:{pv}")
     session.sim.set_signal(f"setpoint:{pv}", Signal(kind="constant", offset=float(msg.value)))
     session.send_state()
 
@@ -246,8 +241,7 @@ def _on_action(session: Session, msg: Any) -> None:
     if msg.name not in names:
         raise ConfigError("name", f"the controller {ctrl.name} has no action {msg.name!r} "
                           f"(actions: {', '.join(names) or 'none'})")
-    if session.manager.settings.locks.controller_params:
-        raise Locked("name", "changing the controller parameters")
+    session.lab.rules.check_action(ctrl)
     if session.action is not None:
         raise ConfigError("name", f"the action {session.action!r} is still running")
     session.action = msg.name

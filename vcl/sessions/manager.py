@@ -10,6 +10,7 @@ import time
 from typing import Any
 
 from ..engine import Simulation
+from ..labs import Lab, LabStore, free_lab, lab_from_locks
 from ..registry import Registry
 from ..settings import Settings
 from ..workers import Workers
@@ -40,20 +41,29 @@ class SessionManager:
         self._expiry: dict[str, asyncio.TimerHandle] = {}
         # Logs name sessions by a serial number: the id is a bearer token, and never logged.
         self._serial = itertools.count(1)
+        #: The lab of ``/``: the free lab, or the one the ``--lock`` options stand for.
+        self.default_lab: Lab = (lab_from_locks(settings.locks) if settings.locks.active()
+                                 else free_lab())
+        #: The labs of ``--labs DIR`` (None: only the default lab is served).
+        self.labs: LabStore | None = (LabStore(settings.labs, registry)
+                                      if settings.labs is not None else None)
 
     def _default(self, kind: str) -> Any:
         table = self.registry.plants if kind == "plant" else self.registry.controllers
-        locks = self.settings.locks
-        wanted = (locks.plant or self.settings.default_plant if kind == "plant"
-                  else locks.controller or self.settings.default_controller)
+        sec = self.default_lab.file.plant if kind == "plant" else self.default_lab.file.controller
+        wanted = sec.name or (self.settings.default_plant if kind == "plant"
+                              else self.settings.default_controller)
         if wanted in table:
             return table[wanted]
         if not table:
             raise SessionLimit(f"no {kind} is registered on this server")
         return next(iter(table.values()))
 
-    def create(self) -> Session:
-        """A new session with the default plant and controller, its task started.
+    def create(self, lab: Lab | None = None, student: str | None = None) -> Session:
+        """A new session of ``lab`` (the default lab when None), its task started.
+
+        The simulation starts as the lab says, with the student's draws (from the session id,
+        or from ``student``, the name typed, when the lab ties them to names).
 
         When the server is full, the session whose tab closed longest ago (at least
         ``settings.evict_after`` seconds) gives its slot up; otherwise `SessionLimit`, and
@@ -62,10 +72,13 @@ class SessionManager:
         if len(self.sessions) >= self.settings.max_sessions and not self._evict_one():
             raise SessionLimit(f"the server holds its maximum of {self.settings.max_sessions} "
                                f"sessions; try again in {self.retry_after():.0f} s")
-        sim = Simulation(self._default("plant")(), self._default("controller")())
+        lab = lab or self.default_lab
         sid = secrets.token_urlsafe(24)
-        session = Session(sid, sim, self, tag=f"#{next(self._serial)}")
-        session.apply_mode_lock()
+        key, seed_from = lab.seed_key(sid, student)
+        sim, draws = lab.build(self.registry, key, self.settings.default_plant,
+                               self.settings.default_controller)
+        session = Session(sid, sim, self, tag=f"#{next(self._serial)}", lab=lab)
+        session.student, session.draws, session.seed_from = student, draws, seed_from
         self.sessions[sid] = session
         session.start()
         log.info("session %s created (%d open)", session.tag, len(self.sessions))

@@ -19,6 +19,7 @@ import numpy as np
 from .. import messages as msgs
 from ..engine import ConfigError, Simulation
 from ..export import column_info
+from ..labs import Lab, LabLocked
 from ..model import ParameterError
 from ..protocol import dumps
 from . import handlers
@@ -87,14 +88,22 @@ class Session:
         The owner (registry, settings, workers).
     tag
         What the logs call the session ("#12").
+    lab
+        The lab it was started in (its version of that moment: a later edit of the file
+        applies to later sessions); the manager's default lab when omitted.
     """
 
     def __init__(self, sid: str, sim: Simulation, manager: SessionManager,
-                 tag: str = "") -> None:
+                 tag: str = "", lab: Lab | None = None) -> None:
         self.id = sid
         self.tag = tag
         self.sim = sim
         self.manager = manager
+        self.lab: Lab = lab or manager.default_lab
+        #: The name the student typed (None: anonymous) and the per-student draws of the lab.
+        self.student: str | None = None
+        self.draws: dict[str, float] = {}
+        self.seed_from = "the session"
         self.running = False
         self.speed = 1.0
         self.epoch = 0  # counts Clear and plant swaps: the page restarts its chart on a new one
@@ -153,7 +162,8 @@ class Session:
 
     # ------------------------------------------------------------------ state
     def locks(self) -> dict[str, object]:
-        return self.manager.settings.locks.active()
+        """What the lab holds for the present modules: what the page disables."""
+        return self.lab.rules.describe(self.sim)
 
     def state(self) -> msgs.State:
         """The whole configuration as the page needs it (the "state" message)."""
@@ -184,8 +194,10 @@ class Session:
             # The declarations of the modules as built (a plant's size, a controller's
             # parameters may follow structural parameters): the page builds its controls,
             # signal targets and traces from these, never from a default instance.
-            plant_info=type(sim.plant).info(sim.plant),
-            controller_info=type(sim.controller).info(sim.controller),
+            # Narrowed to the lab's ranges: the page offers what the server accepts.
+            plant_info=self.lab.rules.narrow(type(sim.plant).info(sim.plant), "plant"),
+            controller_info=self.lab.rules.narrow(type(sim.controller).info(sim.controller),
+                                                  "controller"),
             preparing=self.preparing,
             overruns={"count": sim.overruns[0], "worst": sim.overruns[1]},
         )
@@ -258,11 +270,6 @@ class Session:
         """Apply one validated inbound message (`vcl.sessions.handlers.handle`)."""
         await handlers.handle(self, msg)
 
-    def apply_mode_lock(self) -> None:
-        lock = self.manager.settings.locks.mode
-        if lock is not None and self.sim.mode != lock:
-            self.sim.set_mode(lock)
-
     def changed(self) -> None:
         """A change the state and the analysis depend on."""
         self.send_state()
@@ -270,8 +277,10 @@ class Session:
 
     # ------------------------------------------------------------------ analysis (worker thread)
     def request_analysis(self, delay: float = ANALYSIS_DEBOUNCE) -> None:
-        """Recompute the analysis soon; changes within ``delay`` are folded into one run."""
-        if self.closed:
+        """Recompute the analysis soon; changes within ``delay`` are folded into one run.
+
+        A lab that hides the Analysis tab gets none: the answer is not sent at all."""
+        if self.closed or "analysis" in self.lab.rules.hidden_tabs:
             return
         a = self._analysis
         if a.busy:
@@ -341,11 +350,13 @@ class Session:
         same = type(self.sim.controller) is type(ctrl) and type(self.sim.plant) is type(plant)
         if params and same:
             try:
+                # Only what the lab lets the student set (a bounded gain stays in its range).
+                self.lab.rules.check_params("controller", self.sim.controller, params)
                 # Like any change that may rebuild the controller: compiled off the loop first.
                 await handlers.prepared(self, f"applying the result of {name}",
                                         lambda sim: sim.set_controller_params(params))
                 applied = True
-            except (ConfigError, ParameterError) as exc:
+            except (ConfigError, ParameterError, LabLocked) as exc:
                 note = f"the result was not applied: {exc}"
         elif params:
             note = "the controller was changed meanwhile: the result was not applied"

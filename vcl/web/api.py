@@ -10,6 +10,7 @@ from fastapi import APIRouter, HTTPException, Query
 from fastapi.responses import Response
 
 from ..export import export_filename, to_ascii, to_csv
+from ..labs import export_lines
 from ..sessions import snapshot
 from .deps import CatalogDep, ManagerDep
 
@@ -39,7 +40,8 @@ async def export(
     # moment to write and must not hold up the other sessions.
     snap = snapshot(session.sim)
     fn = to_csv if format == "csv" else to_ascii
-    text = await asyncio.to_thread(fn, snap, now)
+    lab = export_lines(session.lab, session.student, session.draws, session.seed_from)
+    text = await asyncio.to_thread(lambda: fn(snap, now, lab=lab))
     name = export_filename(snap, format, now)
     media = "text/csv" if format == "csv" else "text/plain"
     return Response(text, media_type=f"{media}; charset=utf-8",

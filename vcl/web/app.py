@@ -50,6 +50,12 @@ def create_app(settings: Settings | None = None, registry: Registry | None = Non
             await loop.run_in_executor(manager.workers.compiler, manager.warm_defaults)
         except Exception as exc:  # noqa: BLE001 - a module that fails here fails in a session too
             log.warning("warming the default structure failed: %r", exc)
+        if manager.labs is not None:
+            # Read the labs once now: a malformed file is in the log at start, not at first use.
+            for entry in await loop.run_in_executor(manager.workers.threads,
+                                                    manager.labs.entries):
+                if entry.lab is not None:
+                    log.info("lab %r served at /lab/%s/", entry.lab.title, entry.name)
         yield
         await manager.close()
 

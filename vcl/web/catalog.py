@@ -63,7 +63,6 @@ def build_catalog(registry: Registry, settings: Settings) -> dict[str, Any]:
         "plants": plants,
         "controllers": controllers,
         "problems": [{"origin": p.origin, "message": p.message} for p in registry.problems],
-        "locks": settings.locks.active(),
         "limits": {"max_message_bytes": settings.max_message_bytes, "rate": settings.rate,
                    "burst": settings.burst, "grace_period": settings.grace_period},
         "analysis": importlib.util.find_spec("vcl.analysis") is not None,

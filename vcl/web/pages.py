@@ -1,17 +1,20 @@
-"""The page (GET /), plotly.js from the installed plotly package, and plant animations."""
+"""The page (GET /, GET /lab/NAME/), the start page of a folder of labs, plotly.js from the
+installed plotly package, and plant animations."""
 
 from __future__ import annotations
 
+import asyncio
 import importlib
 from typing import Any
 
 from fastapi import APIRouter, HTTPException, Request
-from fastapi.responses import HTMLResponse, Response
+from fastapi.responses import HTMLResponse, RedirectResponse, Response
 from fastapi.templating import Jinja2Templates
 
+from ..labs import FREE, Lab
 from ..settings import Settings
 from .assets import asset_response, gzip_page
-from .deps import CatalogDep, RegistryDep, SettingsDep
+from .deps import CatalogDep, ManagerDep, RegistryDep, SettingsDep
 from .paths import asset_folder, plotly_js
 
 __all__ = ["router"]
@@ -35,15 +38,54 @@ def _page_context(settings: Settings) -> dict[str, Any]:
     return dict(fn(list(settings.plugins))) if fn is not None else {"experiments": []}
 
 
-@router.get("/", response_class=HTMLResponse, include_in_schema=False)
-def index(request: Request, catalog: CatalogDep, settings: SettingsDep) -> Response:
+def _lab_page(request: Request, catalog: dict[str, Any], settings: Settings, lab: Lab) -> Response:
+    """The lab's page: its hidden tabs are left out of the page (and of its keyboard order)."""
     if not (asset_folder("templates") / "index.html").exists():
         return HTMLResponse(_FALLBACK)
-    context = {"catalog": catalog, "locks": settings.locks.active(),
-               **_page_context(settings)}
-    page = _templates.TemplateResponse(request, "index.html", context)
+    # A lab file's own experiment replaces the built-in ones (a homework shows its task only).
+    files = (_page_context(settings) if lab.name == FREE or not lab.html
+             else {"experiments": []})
+    context = {"catalog": catalog, "lab": lab.summary(), "hidden_tabs": list(lab.file.hide.tabs),
+               **files}
+    return _send(request, "index.html", context)
+
+
+def _send(request: Request, template: str, context: dict[str, Any], status: int = 200) -> Response:
+    page = _templates.TemplateResponse(request, template, context, status_code=status)
     body, headers = gzip_page(bytes(page.body), request.headers)  # some 45 kB, 10 kB gzipped
-    return HTMLResponse(body, headers={**headers, "cache-control": "no-cache"})
+    return HTMLResponse(body, status_code=status,
+                        headers={**headers, "cache-control": "no-cache"})
+
+
+@router.get("/", response_class=HTMLResponse, include_in_schema=False)
+async def index(request: Request, catalog: CatalogDep, settings: SettingsDep,
+                manager: ManagerDep) -> Response:
+    """The lab of the server, or with ``--labs DIR`` the start page that lists the labs."""
+    if manager.labs is None:
+        return _lab_page(request, catalog, settings, manager.default_lab)
+    # Reading the folder may parse changed files: in a worker.
+    entries = await asyncio.get_running_loop().run_in_executor(manager.workers.threads,
+                                                               manager.labs.entries)
+    return _send(request, "labs.html", {"entries": entries})
+
+
+@router.get("/lab/{name}", include_in_schema=False)
+def lab_no_slash(name: str) -> Response:
+    return RedirectResponse(f"/lab/{name}/", status_code=308)
+
+
+@router.get("/lab/{name}/", response_class=HTMLResponse, include_in_schema=False)
+async def lab_page(name: str, request: Request, catalog: CatalogDep, settings: SettingsDep,
+                   manager: ManagerDep) -> Response:
+    """One lab of ``--labs DIR``, as its file says now."""
+    lab = None
+    if manager.labs is not None:
+        lab = await asyncio.get_running_loop().run_in_executor(manager.workers.threads,
+                                                               manager.labs.get, name)
+    if lab is None:
+        raise HTTPException(404, f"there is no lab {name!r} on this server (or its file has a "
+                            "problem: the start page at / lists them)")
+    return _lab_page(request, catalog, settings, lab)
 
 
 @router.get("/vendor/plotly.min.js", include_in_schema=False)

@@ -112,6 +112,8 @@ def add_serve_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--grace-period", type=float, default=None, metavar="SECONDS")
     parser.add_argument("--lock", metavar="KEY=VALUE", action="append", default=[],
                         help="mode=manual, plant=NAME, controller=NAME, plant_params=true, ...")
+    parser.add_argument("--labs", metavar="DIR", type=Path, default=None,
+                        help="serve every lab file (*.toml) of DIR at /lab/NAME/")
 
 
 def settings_from_args(args: argparse.Namespace, locks: object | None = None) -> object:
@@ -131,6 +133,8 @@ def settings_from_args(args: argparse.Namespace, locks: object | None = None) ->
         fields["plugins"] = list(args.plugins)
     if args.grace_period is not None:
         fields["grace_period"] = args.grace_period
+    if getattr(args, "labs", None) is not None:
+        fields["labs"] = args.labs
     if locks is not None:
         fields["locks"] = locks
     elif args.lock:

@@ -22,6 +22,7 @@ from fastapi import APIRouter, WebSocket
 from starlette.websockets import WebSocketState
 
 from .. import messages as msgs
+from ..labs import FREE, Lab
 from ..protocol import Hello, ProtocolError, parse_inbound
 from ..sessions import HANDLED_ERRORS, Session, SessionLimit, SessionManager, describe_error, dumps
 from ..settings import Settings
@@ -198,6 +199,25 @@ async def _hello(conn: Connection) -> Hello | None:
         conn.error("type", "the first message must be hello", getattr(msg, "type", None))
 
 
+async def _lab_of(conn: Connection, manager: SessionManager, hello: Hello) -> Lab | None:
+    """The lab a hello asks for (its file's present version); None after an error reply."""
+    if manager.labs is None:
+        if hello.lab in (None, FREE):
+            return manager.default_lab
+        problem = f"this server serves no lab {hello.lab!r}: its lab is at /"
+    elif hello.lab is None:
+        problem = "this server serves several labs: open one from its start page"
+    else:
+        # A lookup may read and check a changed file: in a worker, not on the loop.
+        lab = await asyncio.get_running_loop().run_in_executor(
+            manager.workers.threads, manager.labs.get, hello.lab)
+        if lab is not None:
+            return lab
+        problem = f"there is no lab {hello.lab!r} (or its file has a problem: see the start page)"
+    conn.send(msgs.Error(field="lab", message=problem, request="hello"))
+    return None
+
+
 async def _handshake(conn: Connection, manager: SessionManager, catalog: dict) -> Session | None:
     """Wait for hello; create or resume the session and send the welcome."""
     timeout = conn.settings.hello_timeout
@@ -211,11 +231,17 @@ async def _handshake(conn: Connection, manager: SessionManager, catalog: dict) -
         return None
     if msg is None:
         return None
-    session = manager.resume(msg.session)
+    lab = await _lab_of(conn, manager, msg)
+    if lab is None:
+        return None
+    # A session of another lab (the same tab opened another lab's address) is not resumed here.
+    earlier = manager.get(msg.session) if msg.session else None
+    same_lab = earlier is not None and earlier.lab.name == lab.name
+    session = manager.resume(msg.session) if same_lab else None
     resumed = session is not None
     if session is None:
         try:
-            session = manager.create()
+            session = manager.create(lab, msg.name)
         except SessionLimit as exc:
             conn.send(msgs.Error(field="session", message=str(exc), request="hello",
                                  retry_after=round(manager.retry_after(), 1)))
@@ -226,7 +252,7 @@ async def _handshake(conn: Connection, manager: SessionManager, catalog: dict) -
                                   "started"))
     session.attach(conn.put, conn.queued_frames, conn.kick)
     conn.send(msgs.Welcome(session=session.id, resumed=resumed, catalog=catalog,
-                           state=session.state()))
+                           state=session.state(), lab=session.lab.summary(session.student)))
     if resumed:
         session.send(session.history_message("resume"))
     session.request_analysis(delay=0.0)
