@@ -13,7 +13,7 @@ import math
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -1021,6 +1021,28 @@ class Simulation:
         s.events = list(self.events)
         s._builds, s._prebuilt = {}, {}
         return s
+
+    def dynamic_state(self) -> dict[str, Any]:
+        """What changes as the run goes, as JSON-ready data (`vcl.sessions.checkpoint`)."""
+        d = self._delay
+        return {"k": self.k, "x": self.x.tolist(), "xc": self.xc.tolist(),
+                "u_hold": self.u_hold.tolist(), "next_sample": int(self._next_sample),
+                "overruns": (int(self.overruns[0]), float(self.overruns[1])),
+                "delay_t": d.t[: d.n].tolist(), "delay_u": d.u[:, : d.n].tolist()}
+
+    def restore_dynamic(self, state: Mapping[str, Any]) -> None:
+        """Take up a run where `dynamic_state` left it (same structure, built here)."""
+        x, xc = np.asarray(state["x"], dtype=float), np.asarray(state["xc"], dtype=float)
+        u = np.asarray(state["u_hold"], dtype=float)
+        if x.shape != self.x.shape or xc.shape != self.xc.shape or u.shape != self.u_hold.shape:
+            raise ValueError("the saved state does not fit the modules of this server")
+        self.k, self.x, self.xc, self.u_hold = int(state["k"]), x, xc, u
+        self._next_sample = int(state["next_sample"])
+        self.overruns = (int(state["overruns"][0]), float(state["overruns"][1]))
+        self._delay = _Delay()
+        if state["delay_t"]:
+            self._delay.push(np.asarray(state["delay_t"], dtype=float),
+                             np.asarray(state["delay_u"], dtype=float), self.dead_time())
 
     # ------------------------------------------------------------------ description
     def describe(self) -> dict[str, object]:

@@ -109,6 +109,17 @@ class History:
         h._segments = [_Segment(list(s.columns), list(s.pages), s.rows) for s in self._segments]
         return h
 
+    def since(self, start: int) -> list[tuple[list[str], np.ndarray]]:
+        """The rows recorded after the first ``start``, as (columns, rows) per segment (what a
+        checkpoint appends to the one before)."""
+        out, before = [], 0
+        for seg in self._segments:
+            lo = max(start - before, 0)
+            if lo < seg.rows:
+                out.append((list(seg.columns), seg.take(np.arange(lo, seg.rows))))
+            before += seg.rows
+        return out
+
     def all_columns(self) -> list[str]:
         out: list[str] = []
         for seg in self._segments:

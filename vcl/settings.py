@@ -84,6 +84,13 @@ class Settings(BaseSettings):
     analysis_processes
         Processes that compute the Analysis tab (0: threads of the server process, where a
         large plant's analysis would hold the interpreter lock for seconds).
+    redis
+        URL of the Redis server (``redis://127.0.0.1:6379/0``) where sessions checkpoint, so
+        that a reload reaches its session on any worker or host (docs/deploy.md). None: each
+        process keeps its sessions to itself.
+    checkpoint_every
+        Seconds between two checkpoints of a session in Redis: what a worker that dies loses
+        at most.
     allowed_origins
         Origins besides the page's own (``https://lab.example.org``; ``*``: any) whose pages may
         open the websocket: needed behind a proxy that rewrites the Host header.
@@ -120,6 +127,8 @@ class Settings(BaseSettings):
     step_budget: float = Field(0.001, gt=0)
     max_sessions: int = Field(300, ge=1)
     analysis_processes: int = Field(1, ge=0, le=64)
+    redis: str | None = None
+    checkpoint_every: float = Field(1.0, gt=0)
     evict_after: float = Field(5.0, ge=0)
     allowed_origins: list[str] = Field(default_factory=list)
     hello_timeout: float = Field(5.0, gt=0)

@@ -37,6 +37,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    "an example)")
     p.add_argument("--grace-period", type=float, default=None, metavar="SECONDS",
                    help="how long a closed tab's session is kept for a reload (default 60)")
+    p.add_argument("--redis", metavar="URL", default=None,
+                   help="checkpoint every session in Redis (redis://HOST:PORT/DB), so that a "
+                   "reload finds it on any worker or host (docs/deploy.md; default: VCL_REDIS, "
+                   "else none)")
 
 
 def parse_locks(items: list[str]) -> dict[str, str]:

@@ -15,7 +15,9 @@ from ..registry import Registry
 from ..settings import Settings
 from ..workers import Workers
 from .errors import SessionLimit
+from .keeper import Keeper
 from .session import Session
+from .store import SessionStore
 
 __all__ = ["SessionManager"]
 
@@ -44,6 +46,11 @@ class SessionManager:
         #: The lab of ``/``: the free lab, or the one the ``--lock`` options stand for.
         self.default_lab: Lab = (lab_from_locks(settings.locks) if settings.locks.active()
                                  else free_lab())
+        #: Checkpoints in Redis (``--redis URL``), so a session survives its worker.
+        self.keeper: Keeper | None = None
+        if settings.redis is not None:
+            store = SessionStore(settings.redis, ttl=settings.grace_period + 60.0)
+            self.keeper = Keeper(self, store)
         #: The labs of ``--labs DIR`` (None: only the default lab is served).
         self.labs: LabStore | None = (LabStore(settings.labs, registry)
                                       if settings.labs is not None else None)
@@ -83,6 +90,33 @@ class SessionManager:
         session.start()
         log.info("session %s created (%d open)", session.tag, len(self.sessions))
         return session
+
+    def adopt(self, sid: str, sim: Simulation, lab: Lab | None = None) -> Session:
+        """A session ``sid`` made elsewhere (restored from Redis), registered and started."""
+        session = Session(sid, sim, self, tag=f"#{next(self._serial)}", lab=lab)
+        self.sessions[sid] = session
+        session.start()
+        return session
+
+    async def bring_back(self, sid: str, lab: Lab) -> Session | None:
+        """The session ``sid`` of ``lab`` from Redis, saved by another worker, or None."""
+        if self.keeper is None or len(self.sessions) >= self.settings.max_sessions:
+            return None
+        session = await self.keeper.bring_back(sid, lab.name)
+        if session is not None and sid in self._expiry:  # a hello raced it here
+            self._expiry.pop(sid).cancel()
+        return session
+
+    async def drop(self, sid: str) -> None:
+        """Let a session go that another worker has taken over (its checkpoints stay)."""
+        session = self.sessions.pop(sid, None)
+        handle = self._expiry.pop(sid, None)
+        if handle is not None:
+            handle.cancel()
+        if self.keeper is not None:
+            self.keeper.forget(sid)
+        if session is not None:
+            await session.close()
 
     def warm_defaults(self) -> None:
         """Compile the default structure, open and closed, with every chunk shape (in the
@@ -161,6 +195,8 @@ class SessionManager:
             return
         del self.sessions[sid]
         await session.close()
+        if self.keeper is not None:
+            await self.keeper.delete(sid)
         log.info("session %s removed after its grace period (%d open)", session.tag,
                  len(self.sessions))
 
@@ -171,4 +207,6 @@ class SessionManager:
         for session in list(self.sessions.values()):
             await session.close()
         self.sessions.clear()
+        if self.keeper is not None:
+            await self.keeper.close()  # the checkpoints stay: a restart resumes them
         self.workers.shutdown()

@@ -119,6 +119,8 @@ class Session:
         self.action: str | None = None
         #: What the session is preparing in a worker (a new structure compiling), or None.
         self.preparing: str | None = None
+        #: Said once to the page that resumes a session restored from Redis (`Keeper`).
+        self.restored_notice: msgs.Notice | None = None
         self.closed = False
 
     # ------------------------------------------------------------------ connection

@@ -46,6 +46,13 @@ def create_app(settings: Settings | None = None, registry: Registry | None = Non
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         manager.workers.start()  # the analysis process imports while the first page loads
         loop = asyncio.get_running_loop()
+        if manager.keeper is not None:
+            try:
+                await manager.keeper.store.ping()
+            except Exception as exc:  # noqa: BLE001 - say which setting, then run without it
+                log.error("Redis at %s cannot be reached (%s): sessions are not checkpointed "
+                          "until it can", settings.redis, exc)
+            manager.keeper.start()
         try:
             await loop.run_in_executor(manager.workers.compiler, manager.warm_defaults)
         except Exception as exc:  # noqa: BLE001 - a module that fails here fails in a session too

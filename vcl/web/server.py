@@ -93,6 +93,7 @@ def serve(settings: object | None = None) -> int:
     # Session ids are bearer tokens: the export URL holds one, the access log must not.
     for name in ("uvicorn.access", "uvicorn.error"):
         logging.getLogger(name).addFilter(RedactSessions())
+    _log_to_stderr(s.log_level)
     server = uvicorn.Server(config)
     try:
         server.run(sockets=[sock])
@@ -101,6 +102,21 @@ def serve(settings: object | None = None) -> int:
     finally:
         sock.close()
     return 0
+
+
+def _log_to_stderr(level: str) -> None:
+    """The lab's own log ("session #12 created", modules skipped, checkpoints) beside uvicorn's:
+    without a handler, Python drops everything under a warning."""
+    from .security import RedactSessions
+
+    log = logging.getLogger("vcl")
+    if not log.handlers:
+        handler = logging.StreamHandler()
+        handler.setFormatter(logging.Formatter("%(levelname)s:     %(name)s: %(message)s"))
+        handler.addFilter(RedactSessions())
+        log.addHandler(handler)
+        log.propagate = False
+    log.setLevel(level.upper())
 
 
 def add_serve_arguments(parser: argparse.ArgumentParser) -> None:
@@ -114,6 +130,8 @@ def add_serve_arguments(parser: argparse.ArgumentParser) -> None:
                         help="mode=manual, plant=NAME, controller=NAME, plant_params=true, ...")
     parser.add_argument("--labs", metavar="DIR", type=Path, default=None,
                         help="serve every lab file (*.toml) of DIR at /lab/NAME/")
+    parser.add_argument("--redis", metavar="URL", default=None,
+                        help="checkpoint sessions in Redis (default: VCL_REDIS, else none)")
 
 
 def settings_from_args(args: argparse.Namespace, locks: object | None = None) -> object:
@@ -135,6 +153,8 @@ def settings_from_args(args: argparse.Namespace, locks: object | None = None) ->
         fields["grace_period"] = args.grace_period
     if getattr(args, "labs", None) is not None:
         fields["labs"] = args.labs
+    if getattr(args, "redis", None) is not None:
+        fields["redis"] = args.redis
     if locks is not None:
         fields["locks"] = locks
     elif args.lock:

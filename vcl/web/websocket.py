@@ -238,6 +238,8 @@ async def _handshake(conn: Connection, manager: SessionManager, catalog: dict) -
     earlier = manager.get(msg.session) if msg.session else None
     same_lab = earlier is not None and earlier.lab.name == lab.name
     session = manager.resume(msg.session) if same_lab else None
+    if session is None and earlier is None and msg.session:
+        session = await manager.bring_back(msg.session, lab)  # saved by another worker
     resumed = session is not None
     if session is None:
         try:
@@ -255,6 +257,9 @@ async def _handshake(conn: Connection, manager: SessionManager, catalog: dict) -
                            state=session.state(), lab=session.lab.summary(session.student)))
     if resumed:
         session.send(session.history_message("resume"))
+        if session.restored_notice is not None:  # how much of the run its old worker lost
+            session.send(session.restored_notice)
+            session.restored_notice = None
     session.request_analysis(delay=0.0)
     return session
 
