@@ -1,13 +1,15 @@
 """Real services for the tests that need them: redis-server and HAProxy from Debian.
 
 Each starts on a free loopback port in a temporary folder and is stopped when the block ends.
-A test that needs one is skipped with the apt package to install when the binary is missing
-(`.ci/run` installs both).
+A test that needs one is skipped with the apt package to install when the binary is missing,
+except where ``VCL_REQUIRE_SERVICES`` is set (`.ci/run` installs both and sets it): there a
+missing service fails the test.
 """
 
 from __future__ import annotations
 
 import contextlib
+import os
 import shutil
 import socket
 import subprocess
@@ -31,7 +33,10 @@ def need(binary: str, package: str) -> str:
     path = shutil.which(binary) or (f"/usr/sbin/{binary}" if Path(f"/usr/sbin/{binary}").exists()
                                     else None)
     if path is None:
-        pytest.skip(f"{binary} is not installed (apt-get install {package})")
+        why = f"{binary} is not installed (apt-get install {package})"
+        if os.environ.get("VCL_REQUIRE_SERVICES"):
+            pytest.fail(why)
+        pytest.skip(why)
     return path
 
 
