@@ -14,7 +14,8 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
 __all__ = [
     "Outbound", "OUTBOUND", "Welcome", "State", "Frame", "History", "Analysis", "Stopped",
-    "ActionProgress", "ActionResult", "Notice", "Pong", "Error", "Structure", "Overruns",
+    "ActionProgress", "ActionResult", "Checks", "CheckVerdict", "Notice", "Pong", "Error",
+    "Structure", "Overruns",
     "parse_outbound", "BaseModel",
 ]
 
@@ -141,6 +142,29 @@ class ActionResult(_Out):
     note: str
 
 
+class CheckVerdict(_Out):
+    """One of a lab's checks judged on the run (`vcl.labs.checks.CheckResult`)."""
+
+    label: str
+    metric: str
+    status: Literal["met", "not met", "pending"]
+    value: float | None
+    limit: float | None
+    bound: str
+    margin: float | None
+    unit: str
+    text: str
+
+
+class Checks(_Out):
+    """The lab's checks judged on the run so far, about twice a second while it changes."""
+
+    type: Literal["checks"] = "checks"
+    results: list[CheckVerdict]
+    t: float
+    epoch: int
+
+
 class Notice(_Out):
     type: Literal["notice"] = "notice"
     message: str
@@ -162,7 +186,7 @@ class Error(_Out):
 
 Outbound = Annotated[
     Welcome | State | Frame | History | Analysis | Stopped | ActionProgress | ActionResult
-    | Notice | Pong | Error,
+    | Checks | Notice | Pong | Error,
     Field(discriminator="type"),
 ]
 
@@ -170,7 +194,7 @@ Outbound = Annotated[
 OUTBOUND: dict[str, type[_Out]] = {
     m.model_fields["type"].default: m
     for m in (Welcome, State, Frame, History, Analysis, Stopped, ActionProgress, ActionResult,
-              Notice, Pong, Error)
+              Checks, Notice, Pong, Error)
 }
 
 _ADAPTER: TypeAdapter[Any] = TypeAdapter(Outbound)

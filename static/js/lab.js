@@ -49,3 +49,37 @@ export function lockSetpointHandles(state) {
     else handle.removeAttribute("aria-disabled");
   }
 }
+
+const MARK = { met: "✓", "not met": "✗", pending: "…" };
+
+function number(v, unit) {
+  if (v === null || v === undefined) return "";
+  return `${Number(v.toPrecision(3))}${unit && unit !== "%" ? " " + unit : unit}`;
+}
+
+/** The lab's checks before the first verdict arrives: every one pending. */
+export function showCheckSpecs(lab) {
+  const specs = lab?.checks ?? [];
+  document.getElementById("lab-checks").hidden = !specs.length;
+  if (!specs.length) return;
+  showChecks({ results: specs.map((s) => ({ label: s.label || s.metric.replace("_", " "), status: "pending", text: "waits for the run", margin: null, unit: "" })) });
+}
+
+/** A "checks" message: each check with its verdict and by how much (docs/protocol.md). */
+export function showChecks(msg) {
+  const list = document.getElementById("check-list");
+  const results = msg.results ?? [];
+  list.replaceChildren(...results.map((r) => {
+    const by = r.margin === null || r.margin === undefined || r.metric === "mv_limit" ? ""
+      : r.margin >= 0 ? ` (${number(r.margin, r.unit)} to spare)` : ` (off by ${number(-r.margin, r.unit)})`;
+    return el("li", { class: "check", dataset: { status: r.status, metric: r.metric ?? "" } },
+      el("span", { class: "check-mark", "aria-hidden": "true", text: MARK[r.status] ?? "" }),
+      el("span", { class: "check-label", text: `${r.label}: ` }),
+      el("span", { class: "check-status", text: r.status }),
+      el("span", { class: "check-text", text: ` · ${r.text}${r.status === "pending" ? "" : by}` }));
+  }));
+  const met = results.filter((r) => r.status === "met").length;
+  const summary = `${met} of ${results.length} checks met`;
+  const out = document.getElementById("checks-summary");
+  if (out.textContent !== summary) out.textContent = summary; // announced only when it changes
+}

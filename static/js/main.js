@@ -12,7 +12,7 @@ import { initTabs } from "./tabs.js";
 import { showDocs } from "./docs.js";
 import { initDock } from "./dock.js";
 import { byName, loopColumns } from "./util.js";
-import { applyLab, lockSetpointHandles } from "./lab.js";
+import { applyLab, lockSetpointHandles, showCheckSpecs, showChecks } from "./lab.js";
 
 const status = new Status();
 const link = connect({ onStatus: (s) => status.connection(s), onReplaced: showReplaced });
@@ -127,6 +127,7 @@ function showStopped(text) {
 
 on("welcome", (msg) => {
   applyLab(app, msg.lab);
+  showCheckSpecs(msg.lab);
   app.catalog = msg.catalog;
   app.epoch = null;
   app.chart.reset([]);
@@ -171,6 +172,10 @@ on("error", (msg) => {
 });
 
 on("notice", (msg) => status.notice(msg.message));
+
+on("checks", (msg) => {
+  if (msg.epoch === app.epoch || app.epoch === null) showChecks(msg);
+});
 
 on("stopped", (msg) => {
   app.sim.setRun(false, msg.t);

@@ -200,3 +200,102 @@ def test_an_edited_lab_applies_to_sessions_started_after_without_a_restart(labs_
     assert f"# lab: edited (Edited again)\n# lab file sha256: {digest}\n# student: Bob\n" in head
     for c in (before, after):
         c.close()
+
+
+CHECKS_LAB = '''
+title = "Checks"
+speed = 0
+mode = { value = "auto", locked = true }
+
+[plant]
+name = "fopdt"
+locked = true
+params.K = { value = 1.0, locked = true }
+params.tau = { value = 2.0, locked = true }
+params.theta = { value = 0.0, locked = true }
+
+[controller]
+name = "pid"
+locked = true
+params.Kc = 2.0
+params.tau_i = 0.5
+params.tau_d = { value = 0.0, locked = true }
+
+[signals."setpoint:y"]
+kind = "step"
+amplitude = 1.0
+start = 1.0
+locked = true
+
+[[checks]]
+metric = "overshoot"
+max = 5.0
+after = 1.0
+until = 21.0
+
+[[checks]]
+metric = "settling_time"
+max = 6.0
+after = 1.0
+until = 21.0
+
+[[checks]]
+metric = "offset"
+max = 1.0
+after = 1.0
+until = 21.0
+'''
+
+
+def _verdicts(page) -> dict[str, dict]:
+    return page.evaluate("() => Object.fromEntries((window.__checks?.results ?? [])"
+                         ".map((r) => [r.metric, r]))")
+
+
+def test_checks_are_judged_live_on_the_simulation_tab(browser, labs_server):
+    import control
+    import numpy as np
+
+    url, folder = labs_server
+    (folder / "checks.toml").write_text(CHECKS_LAB, encoding="utf-8")
+    context, page, errors = _open(browser, url + "/lab/checks/")
+    try:
+        _connected(page)
+        page.evaluate("() => document.addEventListener('vcl:checks', "
+                      "(e) => { window.__checks = e.detail; })")
+        assert page.locator("#speed-select").input_value() == "0"  # the lab's speed
+        box = page.locator("#lab-checks")
+        assert box.is_visible() and page.locator("#check-list li").count() == 3
+        page.get_by_role("button", name="Run", exact=True).click()
+        done = wait_until(lambda: (v := _verdicts(page)) and len(v) == 3 and all(
+            r["status"] != "pending" and "so far" not in r["text"] for r in v.values()) and v,
+            60, "the checks judged at t = 21 s")
+        # The reference: the same PI loop by hand, python-control's step_info.
+        loop = control.feedback(control.tf([2 * 0.5, 2], [0.5, 0]) * control.tf([1], [2, 1]), 1)
+        info = control.step_info(loop, T=np.linspace(0, 20, 200_001))
+        assert done["overshoot"]["status"] == "not met"
+        assert done["overshoot"]["value"] == pytest.approx(info["Overshoot"], abs=0.01)
+        assert done["overshoot"]["margin"] == pytest.approx(5 - info["Overshoot"], abs=0.01)
+        assert done["settling_time"]["status"] == "met"
+        assert done["settling_time"]["value"] == pytest.approx(info["SettlingTime"], abs=0.011)
+        assert done["offset"]["status"] == "met"
+        item = page.locator('#check-list li[data-metric="overshoot"]')
+        assert item.inner_text().startswith("✗Overshoot: not met · 19.6%, wanted ≤ 5% (off by")
+        assert page.locator("#checks-summary").inner_text() == "2 of 3 checks met"
+        page.screenshot(path="/tmp/vcl_e2e_lab_checks.png")
+        # The student tunes: tau_i = tau cancels the plant's pole, a first-order loop that does
+        # not overshoot. Clear and run again: every check met.
+        box_ti = page.locator("#p-controller-tau_i")
+        box_ti.fill("2")
+        box_ti.press("Enter")
+        wait_until(lambda: state(page, "controller_params.tau_i") == 2.0, 10, "tau_i = 2")
+        page.evaluate("() => { window.__checks = null; window.VCL.send({type: 'clear'}); }")
+        wait_until(lambda: state(page, "t") == 0 or state(page, "rows") == 0, 10, "the clear")
+        page.evaluate("() => window.VCL.send({type: 'run'})")
+        wait_until(lambda: (v := _verdicts(page)) and len(v) == 3 and all(
+            r["status"] == "met" and "so far" not in r["text"] for r in v.values()), 60,
+            "every check met")
+        assert page.locator("#checks-summary").inner_text() == "3 of 3 checks met"
+        assert not errors, errors
+    finally:
+        context.close()

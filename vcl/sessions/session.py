@@ -23,6 +23,7 @@ from ..labs import Lab, LabLocked
 from ..model import ParameterError
 from ..protocol import dumps
 from . import handlers
+from .lab_checks import run_checks
 from .pacer import Pacer
 
 if TYPE_CHECKING:
@@ -105,7 +106,7 @@ class Session:
         self.draws: dict[str, float] = {}
         self.seed_from = "the session"
         self.running = False
-        self.speed = 1.0
+        self.speed = self.lab.file.speed.value  # the speed the lab starts at (1: real time)
         self.epoch = 0  # counts Clear and plant swaps: the page restarts its chart on a new one
         self.stopped_reason: str | None = None
         self.connected_at: float | None = None
@@ -115,6 +116,7 @@ class Session:
         self._kick: Callable[[], None] | None = None
         self.pacer = Pacer(self)
         self._task: asyncio.Task[None] | None = None
+        self._checks_task: asyncio.Task[None] | None = None
         self._analysis = _Analysis()
         self.action: str | None = None
         #: What the session is preparing in a worker (a new structure compiling), or None.
@@ -227,12 +229,17 @@ class Session:
 
     # ------------------------------------------------------------------ the pacing task
     def start(self) -> None:
-        self._task = asyncio.get_running_loop().create_task(self.pacer.run(),
-                                                            name=f"vcl-session{self.tag}")
+        loop = asyncio.get_running_loop()
+        self._task = loop.create_task(self.pacer.run(), name=f"vcl-session{self.tag}")
+        if self.lab.file.checks:  # the lab's specifications, judged live (lab_checks)
+            self._checks_task = loop.create_task(run_checks(self),
+                                                 name=f"vcl-checks{self.tag}")
 
     async def close(self) -> None:
         self.closed = True
         self.pacer.wake.set()
+        if self._checks_task is not None:
+            self._checks_task.cancel()
         if self._analysis.handle is not None:
             self._analysis.handle.cancel()
         if self._task is not None:
