@@ -36,8 +36,9 @@ integrators remove any steady-state error of the CVs (as many CVs as MVs at most
 - The state comes from the plant's outputs when every state is one of them (the two tanks), or
   from the plant directly when it declares its state measurable.
 
-The outputs are clipped to [u_min, u_max]; while any output is clipped the integrators hold
-(conditional integration), so the loop recovers without first unwinding.
+The outputs are clipped to [u_min, u_max] within the actuators' limits; while any output is
+clipped the integrators hold (conditional integration), so the loop recovers without first
+unwinding.
 """
 
 
@@ -150,12 +151,18 @@ class LQR(Controller):
         return out
 
     def output(self, xc, sig, p, dt):
-        return [ca.fmin(ca.fmax(u, p["u_min"]), p["u_max"]) for u in self._raw(xc, sig, p)]
+        return [ca.fmin(ca.fmax(u, lo), hi) for u, (lo, hi) in
+                zip(self._raw(xc, sig, p), self._limits(p), strict=True)]
+
+    def _limits(self, p):
+        """u_min/u_max within each MV's actuator limits."""
+        return [self.output_limits(p, j) for j in range(self.n_loops)]
 
     def deriv(self, xc, sig, p, dt):
         raw = self._raw(xc, sig, p)
-        clipped = ca.logic_or(*[ca.logic_or(u > p["u_max"], u < p["u_min"]) for u in raw]) \
-            if len(raw) > 1 else ca.logic_or(raw[0] > p["u_max"], raw[0] < p["u_min"])
+        out = [ca.logic_or(u > hi, u < lo) for u, (lo, hi) in
+               zip(raw, self._limits(p), strict=True)]
+        clipped = ca.logic_or(*out) if len(out) > 1 else out[0]
         dz = [ca.if_else(clipped, 0, sig.r[i] - sig.y[i])
               for i in range(len(self.structure.cvs))]
         return dz + [0] * (self.nx - len(dz))  # x0 is held
@@ -163,7 +170,8 @@ class LQR(Controller):
     def initial_state(self, sig: Signals, p, dt):
         x = np.asarray(self._state(sig), dtype=float)
         xc = np.concatenate([np.zeros(len(self.structure.cvs)), x])
-        return xc, np.clip(np.asarray(sig.u, dtype=float), p["u_min"], p["u_max"])
+        lims = np.array(self._limits(p), dtype=float).reshape(-1, 2)
+        return xc, np.clip(np.asarray(sig.u, dtype=float), lims[:, 0], lims[:, 1])
 
     def linear_model(self, p, dt):
         """``[r; outputs] -> u`` without the limits, in deviation from the take-over point."""

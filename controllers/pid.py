@@ -32,9 +32,11 @@ $$C(s) = K_c\left(1 + \frac{1}{\tau_I s} + \frac{\tau_D s}{\tau_f s + 1}\right)$
 
 The parallel gains of textbooks are $K_p = K_c$, $K_i = K_c/\tau_I$, $K_d = K_c\tau_D$.
 
-**Output limits and anti-windup.** The output is clipped to [u_min, u_max]. While it is clipped
-and the error would drive it further out, the integral stops (conditional integration), so the
-controller recovers as soon as the error changes sign instead of first unwinding a large integral.
+**Output limits and anti-windup.** The output is clipped to [u_min, u_max] within the plant's
+actuator limits (the DC motor's ±24 V supply: the engine saturates the applied MV there in any
+case). While it is clipped and the error would drive it further out, the integral stops
+(conditional integration), so the controller recovers as soon as the error changes sign instead
+of first unwinding a large integral.
 
 **Bumpless transfer.** When the loop is closed (Manual to Auto), or another controller takes
 over, the integral is set so that the output equals the MV being applied at that instant; without
@@ -91,16 +93,22 @@ class PID(Controller):
 
     def output(self, xc, sig, p, dt):
         raw, _, _ = self._raw(xc, sig, p, dt)
-        return [ca.fmin(ca.fmax(u, p["u_min"]), p["u_max"]) for u in raw]
+        out = []
+        for j, u in enumerate(raw):
+            lo, hi = self.output_limits(p, j)
+            out.append(ca.fmin(ca.fmax(u, lo), hi))
+        return out
 
     def deriv(self, xc, sig, p, dt):
         raw, errors, defs = self._raw(xc, sig, p, dt)
         out = []
-        for u, e, def_dt in zip(raw, errors, defs, strict=True):
-            # Conditional integration: hold the integral while clipped and pushed further out.
+        for j, (u, e, def_dt) in enumerate(zip(raw, errors, defs, strict=True)):
+            # Conditional integration: hold the integral while clipped (by u_min/u_max or the
+            # actuator's own limits) and pushed further out.
+            lo, hi = self.output_limits(p, j)
             winding = ca.logic_or(
-                ca.logic_and(u > p["u_max"], p["Kc"] * e > 0),
-                ca.logic_and(u < p["u_min"], p["Kc"] * e < 0),
+                ca.logic_and(u > hi, p["Kc"] * e > 0),
+                ca.logic_and(u < lo, p["Kc"] * e < 0),
             )
             out += [ca.if_else(winding, 0, e) * p["integral"], def_dt]
         return out
@@ -110,7 +118,7 @@ class PID(Controller):
         integ = np.zeros(self.n_loops)
         bias = np.array(sig.bias, dtype=float)
         for j in range(self.n_loops):
-            u = float(np.clip(sig.u[j], p["u_min"], p["u_max"]))
+            u = float(np.clip(sig.u[j], *self.output_limits(p, j)))
             if p["integral"] and p["Kc"] != 0:
                 integ[j] = p["tau_i"] * ((u - bias[j]) / p["Kc"] - e[j])
             else:

@@ -40,6 +40,13 @@ $$\dot x = \begin{pmatrix} 0 & 1 & 0 \\ 0 & -b/J & K/J \\ 0 & -K/L & -R/L \end{p
 \begin{pmatrix} V \\ T_L \end{pmatrix}, \qquad
 y = \begin{pmatrix} 1 & 0 & 0 \\ 0 & 1 & 0 \end{pmatrix} x$$
 
+### Actuator limits
+
+The armature is fed from a 24 V supply through an H-bridge: the voltage applied is limited to
+$-24 \ldots 24$ V, in Manual and Auto alike. A bias or a controller output beyond that saturates
+there (the Simulation tab says so); a controller's own **u_min**, **u_max** can only narrow it.
+At the default parameters 24 V holds the speed at about 2.4 rad/s.
+
 ### Pairing
 
 The voltage is the only manipulated variable; either the speed $\omega$ or the angle $\theta$ can
@@ -65,7 +72,9 @@ class DCMotor(Plant):
         Variable("omega", "ω", "rad/s", "#2ca02c", "state", (-2.0, 2.0), "Rotor speed"),
         Variable("i", "i", "A", "#9467bd", "state", (-20.0, 20.0), "Armature current"),
     )
-    inputs = (Variable("V", "V", "V", "#d62728", "mv", (-20.0, 20.0), "Armature voltage"),)
+    # A 24 V supply through an H-bridge: the voltage the motor can get is -24 ... +24 V.
+    inputs = (Variable("V", "V", "V", "#d62728", "mv", (-24.0, 24.0), "Armature voltage",
+                       limits=(-24.0, 24.0)),)
     outputs = (
         Variable("theta", "θ", "rad", "#1f77b4", "pv", (-20.0, 20.0), "Rotor angle"),
         Variable("omega", "ω", "rad/s", "#2ca02c", "pv", (-2.0, 2.0), "Rotor speed"),

@@ -247,12 +247,19 @@ def test_a_derived_output_is_recorded_as_the_closed_form_says():
 def test_the_ctms_speed_loop_follows_python_controls_closed_loop():
     """Issue 12: a step "at 0.5" acts at 0.5. The DC motor's speed under the CTMS PID
     (Kp = 100, Ki = 200, Kd = 10, the derivative filtered at tau_f = 2 dt) against
-    python-control's step of the same closed loop, shifted by 0.5 s: to 1e-4."""
+    python-control's step of the same closed loop, shifted by 0.5 s: to 1e-4. The tutorial's
+    motor has an ideal voltage source: its derivative kick (5000 V for a 1 rad/s step) is far
+    beyond the lab motor's 24 V supply, so the test's motor has no actuator limit."""
+    from dataclasses import replace
+
     import control
+
+    class IdealSource(MOTOR):  # type: ignore[misc, valid-type]
+        inputs = (replace(MOTOR.inputs[0], limits=None),)
 
     dt = 1e-3
     kc, tau_i, tau_d, tau_f = 100.0, 0.5, 0.1, 2 * dt
-    sim = Simulation(MOTOR(), PID({"Kc": kc, "tau_i": tau_i, "tau_d": tau_d, "N": 1000.0}),
+    sim = Simulation(IdealSource(), PID({"Kc": kc, "tau_i": tau_i, "tau_d": tau_d, "N": 1000.0}),
                      EngineSettings(dt=dt, period_steps=50, record_every=1))
     sim.set_pairing((("V", "omega"),))
     sim.set_mode("auto")

@@ -6,6 +6,7 @@ test over every registered module, so an instructor's new plant is checked like 
 
 from __future__ import annotations
 
+import math
 import re
 
 import casadi as ca
@@ -72,6 +73,12 @@ def check_plant(cls: type[Plant]) -> None:
             _require(isinstance(v.recorded, bool) and isinstance(v.measured, bool)
                      and isinstance(v.group, str), f"{v.name}: recorded and measured are "
                      "True or False, group a text")
+            if v.limits is not None:
+                lim = v.limits
+                _require(v.role == "mv", f"{v.name}: only a manipulated variable has limits")
+                _require(len(lim) == 2 and all(isinstance(b, int | float) and math.isfinite(b)
+                                               for b in lim) and lim[0] < lim[1],
+                         f"{v.name}: limits must be two finite numbers, low < high")
     _require(len(plant.states) > 0 and len(plant.inputs) > 0 and len(plant.outputs) > 0,
              "a plant needs at least one state, one input and one output")
     _require(any(v.recorded for v in (*plant.states, *plant.outputs, *plant.derived)),

@@ -79,6 +79,10 @@ def chunk_shapes(period: int, every: int) -> list[tuple[int, tuple[int, int]]]:
     return shapes
 
 
+def _saturate(u: ca.SX, limits: tuple[float, float] | None) -> ca.SX:
+    return u if limits is None else ca.fmin(ca.fmax(u, float(limits[0])), float(limits[1]))
+
+
 def _col(v: Any) -> ca.SX:
     if isinstance(v, list | tuple):
         return ca.vertcat(*v) if len(v) else ca.SX(0, 1)
@@ -438,6 +442,10 @@ def _build(
         else:
             u = um
             dxc = ca.SX.zeros(nxc)  # a controller in Manual holds its state
+        # The actuator saturates whatever drives it (the bias in Manual, the controller in
+        # Auto): the MV recorded and applied is the one the device can give.
+        u = ca.vertcat(*[_saturate(u[m], v.limits) for m, v in enumerate(plant.inputs)]) \
+            if any(v.limits for v in plant.inputs) else u
         uplant = u
         if delayed:
             # The controller's output is what is recorded as the MV; the plant sees it theta later.

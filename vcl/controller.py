@@ -224,6 +224,25 @@ class Controller:
 
         Not called when `follows_plant` is set: the controller is rebuilt instead."""
 
+    def actuator_limits(self) -> list[tuple[float, float]]:
+        """The plant's actuator limits (`vcl.Variable.limits`) of each MV of `structure`,
+        ``(-inf, inf)`` where it declares none. The engine saturates the applied MVs there
+        whatever the controller says; a controller with output limits and anti-windup
+        (PID, PI², LQR) narrows them to its own ``u_min``/``u_max`` so that its integrators
+        know when the actuator is saturated."""
+        inf = float("inf")
+        by_name = {v.name: v.limits for v in getattr(self.plant, "inputs", ())}
+        return [tuple(map(float, by_name[m])) if by_name.get(m) else (-inf, inf)
+                for m in self.structure.mvs]
+
+    def output_limits(self, p: Mapping[str, Sym], j: int) -> tuple[Sym, Sym]:
+        """Loop ``j``'s output limits: ``p["u_min"]``, ``p["u_max"]`` within the actuator's."""
+        lo, hi = self.actuator_limits()[j]
+        u_min, u_max = p["u_min"], p["u_max"]
+        fmax, fmin = (np.fmax, np.fmin) if isinstance(u_min, float | int) else (_fmax, _fmin)
+        return (fmax(u_min, lo) if lo > -np.inf else u_min,
+                fmin(u_max, hi) if hi < np.inf else u_max)
+
     @classmethod
     def check_params(cls, params: Mapping[str, float]) -> None:
         """Check relations between parameters (each alone is checked by its declaration).
@@ -359,6 +378,18 @@ class Controller:
             "actions": [{"name": a.name, "label": a.label, "description": a.description}
                         for a in cls.actions],
         }
+
+
+def _fmax(a: Any, b: float) -> Any:
+    import casadi as ca
+
+    return ca.fmax(a, b)
+
+
+def _fmin(a: Any, b: float) -> Any:
+    import casadi as ca
+
+    return ca.fmin(a, b)
 
 
 def error_feedback(C: Any, cv_rows: list[int], ny: int) -> Any:

@@ -126,6 +126,9 @@ class Variable:
     """A signal of a plant: a state, manipulated variable, process variable or disturbance.
 
     ``range`` is the span the animation and the sliders use by default; it bounds nothing.
+    ``limits`` (MVs only) bounds what the actuator can apply: a motor's supply voltage, a valve's
+    0-100 %. The engine saturates the applied MV there in Manual and Auto alike, as the device
+    would, and a controller's own output limits act within them.
     ``color`` is the one colour used for this variable everywhere (seed 2.2.1).
     """
 
@@ -143,6 +146,8 @@ class Variable:
     group: str = ""
     #: For a disturbance: whether a controller sees it (`vcl.controller.Signals.d`).
     measured: bool = True
+    #: For an MV: the actuator's physical limits (low, high), or None for none.
+    limits: tuple[float, float] | None = None
 
     def info(self) -> dict[str, object]:
         return {
@@ -156,6 +161,7 @@ class Variable:
             "recorded": self.recorded,
             "group": self.group,
             "measured": self.measured,
+            "limits": list(self.limits) if self.limits is not None else None,
         }
 
 

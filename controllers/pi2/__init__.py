@@ -85,8 +85,9 @@ final error is not small (seed 3.2, Appendix B.1).
 
 ### Limits, anti-windup, bumpless transfer
 
-The output is clipped to [u_min, u_max]; while it is clipped and the error pushes it further out,
-both integrators hold (conditional integration). When the loop is closed, the first integral
+The output is clipped to [u_min, u_max] within the plant's actuator limits (which the engine
+applies in any case); while it is clipped and the error pushes it further out, both integrators
+hold (conditional integration). When the loop is closed, the first integral
 starts at zero and the second is set so that the output equals the MV being applied.
 
 **Changing the scheme** converts the tuning with the conversions above, so the controller stays
@@ -190,16 +191,22 @@ class PI2(Controller):
 
     def output(self, xc, sig, p, dt):
         raw, _, _, _ = self._raw(xc, sig, p)
-        return [ca.fmin(ca.fmax(u, p["u_min"]), p["u_max"]) for u in raw]
+        out = []
+        for j, u in enumerate(raw):
+            lo, hi = self.output_limits(p, j)  # u_min/u_max within the actuator's limits
+            out.append(ca.fmin(ca.fmax(u, lo), hi))
+        return out
 
     def deriv(self, xc, sig, p, dt):
         raw, d1, d2, errors = self._raw(xc, sig, p)
         sign = self._direction(p)
         out = []
-        for u, a, b, e in zip(raw, d1, d2, errors, strict=True):
-            # Conditional integration: both integrators hold while clipped and pushed further.
-            winding = ca.logic_or(ca.logic_and(u > p["u_max"], sign * e > 0),
-                                  ca.logic_and(u < p["u_min"], sign * e < 0))
+        for j, (u, a, b, e) in enumerate(zip(raw, d1, d2, errors, strict=True)):
+            # Conditional integration: both integrators hold while clipped (u_min/u_max or the
+            # actuator's limits) and pushed further.
+            lo, hi = self.output_limits(p, j)
+            winding = ca.logic_or(ca.logic_and(u > hi, sign * e > 0),
+                                  ca.logic_and(u < lo, sign * e < 0))
             out += [ca.if_else(winding, 0, a), ca.if_else(winding, 0, b)]
         return out
 
@@ -212,7 +219,7 @@ class PI2(Controller):
         prev = sig.xc if sig.xc is not None and len(sig.xc) == xc.size else None
         w1, w2 = _integral_weights(self.scheme, p)
         for j in range(self.n_loops):
-            u = float(np.clip(sig.u[j], p["u_min"], p["u_max"]))
+            u = float(np.clip(sig.u[j], *self.output_limits(p, j)))
             rest = u - bias[j] - p["Kc"] * e[j]  # what the integrals must supply
             x1 = float(prev[2 * j]) if prev is not None else 0.0
             if w2 != 0:
