@@ -345,3 +345,32 @@ def test_solver_accuracy(solver, options, worst, monkeypatch):
         assert err > 1e-5
     else:
         assert err < worst
+
+
+def test_fast_step_is_the_law_on_every_row():
+    """The matrices of `fast_step` give the same MVs and memory as the law's own estimate,
+    theta and advance, on every row, with affine model terms and random signals."""
+    from vcl.controllers.mpc.core import fast_step
+
+    rng = np.random.default_rng(0)
+    C = np.eye(3)[[0, 2]]
+    worst = 0.0
+    for v in VARIANTS:
+        law = Law(Model(A_CSTR, B_CSTR, C, c=rng.normal(size=3), e=rng.normal(size=2),
+                        u_ref=rng.normal(size=2)), v, 12, 3,
+                  Weights.of([1, 1], [0.5, 0.5], [1, 1], [0.5, 0.5]),
+                  Lx=0.2 * np.linalg.pinv(C), Ld=0.1 * np.linalg.pinv(C), Lp=0.03 * np.eye(2))
+        F = fast_step(law)
+        x = rng.normal(size=3)
+        mem = law.memory(x, rng.normal(size=2), C @ x + rng.normal(size=2))
+        m = F.pack(mem)
+        for _ in range(10):
+            y, r, xm = rng.normal(size=2), rng.normal(size=(13, 2)), rng.normal(size=3)
+            vv = np.concatenate([m, y, r.ravel(), xm, [1.0]])
+            u_fast = F.KT @ vv
+            u = law.step(mem, y, r[0], r[1:], x_meas=xm)
+            m = F.N @ vv + F.Nu @ u_fast
+            scale = 1 + np.max(np.abs(F.pack(mem)))
+            worst = max(worst, np.max(np.abs(u - u_fast)) / scale,
+                        np.max(np.abs(m - F.pack(mem))) / scale)
+    assert worst < 1e-12

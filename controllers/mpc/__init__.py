@@ -16,13 +16,14 @@ import numpy as np
 
 from vcl import Controller, Parameter, Signals, register_controller
 
-from .core import ESTIMATORS, FORMS, METHODS, VARIANTS, Law, Memory, Variant, Weights
+from .core import ESTIMATORS, FORMS, METHODS, VARIANTS, Law, Memory, Variant, Weights, fast_step
 from .plant_model import plant_model
 from .qp import QP, SOLVERS, Bounds
 
 __all__ = ["MPC"]
 
 NONE = 1e6  # a bound at or beyond ±1e6 is no bound
+_ONE = np.ones(1)
 
 ROW_NAMES = tuple(f"{v.row}: {v.method}, {v.state[:3]}. state, {v.output[:3]}. output, "
                   f"estimator {v.estimator}" for v in VARIANTS)
@@ -200,11 +201,13 @@ class MPC(Controller):
         self._qp_key: tuple | None = None
         self._model = None
         self._model_stale = True
-        self.mem: Memory | None = None
+        self._m: np.ndarray | None = None  # the law's memory, packed (`core.FastStep`)
+        self._fast = self._fast_law = None
+        self._seen = None
+        self._last = None
+        self._x_zero = np.zeros(len(plant.states))
         self._first = True
         self._notes: list[str] = []
-        self.prediction: np.ndarray | None = None  # (Np, CVs) of the latest sample
-        self.u_prediction: np.ndarray | None = None  # (Nc, MVs)
         self._k = 0
 
     def __init__(self, params=None, plant=None, structure=None, *, carry=False):
@@ -322,63 +325,107 @@ class MPC(Controller):
         return self._qp
 
     # ------------------------------------------------------------------ sampling
+    def _refresh(self) -> None:
+        """Law, fast step, bounds and QP of the present parameters (after any change: the
+        engine gives a changed controller a new params dict, so identity tells)."""
+        law = self.law()
+        if self._fast is None or self._fast_law is not law:
+            self._fast, self._fast_law = fast_step(law), law
+        self._bounds = b = self.bounds()
+        self._bounded = b.any
+        self._packed = QP.pack(b)
+        self._qp_ready = self._qp_for(law, b) if b.any else None
+        self._seen = self.params
+
     def reset(self, sig: Signals) -> None:
         u = np.asarray(sig.u, dtype=float)
         self._relinearise(sig, u)
-        law = self.law()
+        self._refresh()
         x = self._state(sig)
         if x is None:
             x = np.asarray(self.plant.x0(), dtype=float)
-        self.mem = law.memory(x, u, np.asarray(sig.y, dtype=float))
+        law = self._law
+        self._m = self._fast.pack(law.memory(x, u, np.asarray(sig.y, dtype=float)))
         self._first = True
         self._notes = []
         self._k = 0
+        self._last = None
 
     def step(self, sig: Signals) -> np.ndarray:
-        if self.mem is None:
+        if self._m is None:
             self.reset(sig)
-        u_now = np.asarray(sig.u, dtype=float)
-        if self._model_stale:
-            self._relinearise(sig, u_now)
-        law = self.law()
-        mem = self.mem
-        y = np.asarray(sig.y, dtype=float)
+        if self.params is not self._seen or self._model_stale:
+            if self._model_stale:
+                self._relinearise(sig, np.asarray(sig.u, dtype=float))
+            m_old = self._fast.unpack(self._m, self._law.memory(*self._zeros()))
+            self._refresh()
+            self._m = self._fast.pack(m_old)  # the memory is in absolute units: it carries over
+        F, law = self._fast, self._law
+        Np = law.Np
         preview = np.asarray(sig.preview, dtype=float)
-        r0 = preview[0]
-        rows = preview[1:law.Np + 1]
-        if rows.shape[0] < law.Np:  # a shorter preview: hold its last row
-            rows = np.vstack([rows, np.tile(preview[-1], (law.Np - rows.shape[0], 1))])
-        xhat, dhat, phat = law.estimate(mem, self._state(sig))
-        th = law.theta(mem, xhat, dhat, phat, y, r0, rows)
+        if preview.shape[0] < Np + 1:  # a shorter preview: hold its last row
+            preview = np.vstack([preview, np.tile(preview[-1], (Np + 1 - preview.shape[0], 1))])
+        x = sig.x if sig.x is not None else (
+            np.asarray(sig.outputs)[self._x_from_y] if self._x_from_y is not None else
+            self._x_zero)
+        v = np.concatenate((self._m, sig.y, preview[:Np + 1].ravel(), x, _ONE))
         self._k += 1
         if self._first:
             # Take-over: hold the MVs for one sample and record it (the incremental forms need
             # the previous sample), so the first output is the one taken over from.
-            u = u_now
+            u = np.asarray(sig.u, dtype=float)
             self._first = False
             self._notes = []
-            U = np.tile(u, law.Nc)
-        else:
-            b = self.bounds()
-            if b.any:
-                sol = self._qp_for(law, b).solve(th, mem.u1, b)
-                if sol.ok:
-                    U = sol.U
-                    self._notes = ([f"t = {sig.t:.4g}: " + "; ".join(sol.active) + "."]
-                                   if sol.active else [])
-                else:
-                    U = np.tile(mem.u1, law.Nc)
-                    self._notes = [f"t = {sig.t:.4g} (sample {self._k}): the QP could not be "
-                                   f"solved ({sol.status}); the last feasible move is held."]
-            else:
-                U = law.K @ th
+            U = None
+        elif not self._bounded:
+            u = F.KT @ v
+            U = None
+            if self._notes:
                 self._notes = []
-            u = U[:law.model.sizes[1]]
-        self.prediction = (law.Phi @ U + law.Gy @ th).reshape(law.Np, -1)
-        self.u_prediction = U.reshape(law.Nc, -1)
-        self.estimates = (dhat, phat)
-        law.advance(mem, xhat, dhat, phat, y, r0, u)
+        else:
+            th = F.T @ v
+            u1 = self._m[F.u1]
+            sol = self._qp_ready.solve(th, u1, self._bounds, self._packed)
+            if sol.ok:
+                U = sol.U
+                self._notes = ([f"t = {sig.t:.4g}: " + "; ".join(sol.active) + "."]
+                               if sol.active else [])
+            else:
+                U = np.tile(u1, law.Nc)
+                self._notes = [f"t = {sig.t:.4g} (sample {self._k}): the QP could not be "
+                               f"solved ({sol.status}); the last feasible move is held."]
+            u = U[:len(self.mv_idx)]
+        self._last = (v, U, u)
+        self._m = F.N @ v + F.Nu @ u
         return u
+
+    def _zeros(self):
+        n, nu, ny = self._law.model.sizes
+        return np.zeros(n), np.zeros(nu), np.zeros(ny)
+
+    # ------------------------------------------------------------------ what it thinks
+    @property
+    def mem(self) -> Memory | None:
+        """The law's memory after the last sample (a copy, for inspection)."""
+        if self._m is None:
+            return None
+        return self._fast.unpack(self._m, self._law.memory(*self._zeros()))
+
+    @property
+    def prediction(self) -> np.ndarray | None:
+        """Predicted CVs y(k+1..k+Np) of the latest sample, (Np, CVs)."""
+        if self._last is None:
+            return None
+        v, U, u = self._last
+        th = self._fast.T @ v
+        U = self._law.K @ th if U is None else U
+        return (self._law.Phi @ U + self._law.Gy @ th).reshape(self._law.Np, -1)
+
+    @property
+    def estimates(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """d̂ and p̂ of the latest sample."""
+        mem = self.mem
+        return None if mem is None else (mem.d, mem.p)
 
     def notes(self) -> list[str]:
         return [*super().notes(), *self._notes]

@@ -368,8 +368,7 @@ class Law:
     def theta(self, mem: Memory, xhat: np.ndarray, dhat: np.ndarray, phat: np.ndarray,
               y: np.ndarray, r0: np.ndarray, r: np.ndarray) -> np.ndarray:
         """The information vector; ``r`` holds r(k+1..k+Np) row by row (Np, ny)."""
-        x1 = mem.x if mem.started else xhat
-        return np.concatenate([xhat, x1, mem.u1, y, dhat, phat, mem.z, mem.w, r0,
+        return np.concatenate([xhat, mem.x, mem.u1, y, dhat, phat, mem.z, mem.w, r0,
                                np.asarray(r, dtype=float).ravel(), (1.0,)])
 
     def advance(self, mem: Memory, xhat, dhat, phat, y, r0, u) -> None:
@@ -380,7 +379,7 @@ class Law:
             mem.w = mem.w + mem.z
         if self.variant.integral:
             mem.z = mem.z + r0 - y
-        mem.x1, mem.x = (mem.x if mem.started else xhat), xhat
+        mem.x1, mem.x = mem.x, xhat
         mem.u2, mem.u1 = mem.u1, np.asarray(u, dtype=float).copy()
         mem.y2, mem.y1 = mem.y1, np.asarray(y, dtype=float).copy()
         mem.d, mem.p = dhat, phat
@@ -393,3 +392,81 @@ class Law:
         u = self.K0 @ th
         self.advance(mem, xhat, dhat, phat, y, r0, u)
         return u
+
+
+_MEMORY = ("x", "x1", "u1", "u2", "y1", "y2", "d", "p", "z", "w")
+
+
+@dataclass(frozen=True)
+class FastStep:
+    """One sample of a `Law` as matrices: the estimator, θ and the memory's advance are affine
+    in ``v = [memory; y(k); r(k); r(k+1..k+Np); x(k); 1]`` (and the memory in the chosen u):
+
+        θ = T v,    u = KT v (no bound),    memory(k+1) = N v + Nu u.
+
+    Found by running the law's own `Law.estimate`, `Law.theta` and `Law.advance` on unit
+    vectors, so it is the same arithmetic, in two or three products instead of dozens of small
+    NumPy calls (a sample in microseconds)."""
+
+    T: np.ndarray
+    KT: np.ndarray
+    N: np.ndarray
+    Nu: np.ndarray
+    sizes: tuple[int, ...]
+    nm: int
+    u1: slice
+
+    def pack(self, mem: Memory) -> np.ndarray:
+        return np.concatenate([getattr(mem, f) for f in _MEMORY])
+
+    def unpack(self, m: np.ndarray, mem: Memory) -> Memory:
+        k = 0
+        for f, size in zip(_MEMORY, self.sizes, strict=True):
+            setattr(mem, f, m[k:k + size].copy())
+            k += size
+        mem.started = True
+        return mem
+
+
+def fast_step(law: Law) -> FastStep:
+    """The `FastStep` of ``law`` (some milliseconds; once per law)."""
+    n, nu, ny = law.model.sizes
+    proto = law.memory(np.zeros(n), np.zeros(nu), np.zeros(ny))
+    sizes = tuple(getattr(proto, f).size for f in _MEMORY)
+    nm = sum(sizes)
+    starts = np.cumsum((0,) + sizes)
+    u1 = slice(int(starts[2]), int(starts[3]))
+    nw = ny + ny + law.Np * ny + n
+    nv = nm + nw + 1
+    packer = FastStep(np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0), sizes, nm, u1)
+
+    def run(v: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        mem = packer.unpack(v[:nm], law.memory(np.zeros(n), np.zeros(nu), np.zeros(ny)))
+        w = v[nm:nm + nw]
+        y, r0 = w[:ny], w[ny:2 * ny]
+        rows = w[2 * ny:2 * ny + law.Np * ny].reshape(law.Np, ny)
+        x = w[2 * ny + law.Np * ny:]
+        one = v[-1]
+        # The constant terms of the model scale with the last entry ("1"), so that a probe of
+        # any other entry with it at 0 sees the linear part alone.
+        saved = law.model
+        if one != 1.0:
+            object.__setattr__(law, "model", Model(saved.A, saved.B, saved.C, saved.c * one,
+                                                   saved.e * one, saved.u_ref * one))
+        try:
+            xhat, dhat, phat = law.estimate(mem, x)
+            th = law.theta(mem, xhat, dhat, phat, y, r0, rows)
+            th[law.layout.slices["one"]] = one
+            law.advance(mem, xhat, dhat, phat, y, r0, u)
+        finally:
+            object.__setattr__(law, "model", saved)
+        return th, packer.pack(mem)
+
+    eye = np.eye(nv)
+    zero_u = np.zeros(nu)
+    cols = [run(eye[:, j], zero_u) for j in range(nv)]
+    T = np.column_stack([c[0] for c in cols])
+    N = np.column_stack([c[1] for c in cols])
+    zero_v = np.zeros(nv)
+    Nu = np.column_stack([run(zero_v, e)[1] for e in np.eye(nu)])
+    return FastStep(T, law.K0 @ T, N, Nu, sizes, nm, u1)

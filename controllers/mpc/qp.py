@@ -168,32 +168,35 @@ class QP:
     def infeasible(self, u1: np.ndarray, b: Bounds) -> str:
         """Why no input sequence meets the hard bounds, or "": the first move must stay
         within its rate of u(k-1) and within the input bounds (later moves may then hold)."""
-        for i, name in enumerate(self.mv_names):
-            lo = max(b.u_min[i], u1[i] - b.du_max[i])
-            hi = min(b.u_max[i], u1[i] + b.du_max[i])
-            if lo > hi:
-                return (f"{name} = {u1[i]:.4g} is further than its rate limit "
-                        f"{b.du_max[i]:.4g} from its bounds [{b.u_min[i]:.4g}, "
-                        f"{b.u_max[i]:.4g}]: no first move meets both")
-        return ""
+        lo = np.maximum(b.u_min, u1 - b.du_max)
+        hi = np.minimum(b.u_max, u1 + b.du_max)
+        bad = np.nonzero(lo > hi)[0]
+        if not bad.size:
+            return ""
+        i = int(bad[0])
+        return (f"{self.mv_names[i]} = {u1[i]:.4g} is further than its rate limit "
+                f"{b.du_max[i]:.4g} from its bounds [{b.u_min[i]:.4g}, {b.u_max[i]:.4g}]: "
+                "no first move meets both")
 
     def _active(self, U, u1, eps, b: Bounds) -> tuple[str, ...]:
-        nu, Nc = self.nu, self.Nc
+        Um = U.reshape(self.Nc, self.nu)
+        tol = 1e-7 * (1.0 + np.abs(Um))
+        upper = Um >= b.u_max - tol
+        lower = Um <= b.u_min + tol
+        rate = np.abs(np.diff(np.vstack([u1[None, :], Um]), axis=0)) >= b.du_max - tol
+        soft = eps is not None and bool(np.any(eps > 1e-7))
+        if not (upper.any() or lower.any() or rate.any() or soft):
+            return ()
         out = []
-        tol = 1e-7
-        Um = U.reshape(Nc, nu)
-        prev = np.vstack([u1[None, :], Um[:-1]])
-        for j in range(Nc):
+        for j in range(self.Nc):
             for i, name in enumerate(self.mv_names):
-                s = 1.0 + abs(Um[j, i])
-                if np.isfinite(b.u_max[i]) and Um[j, i] >= b.u_max[i] - tol * s:
+                if upper[j, i]:
                     out.append(f"{name} at its upper bound at move {j + 1}")
-                elif np.isfinite(b.u_min[i]) and Um[j, i] <= b.u_min[i] + tol * s:
+                elif lower[j, i]:
                     out.append(f"{name} at its lower bound at move {j + 1}")
-                if np.isfinite(b.du_max[i]) and \
-                        abs(Um[j, i] - prev[j, i]) >= b.du_max[i] - tol * s:
+                if rate[j, i]:
                     out.append(f"{name}'s rate limit at move {j + 1}")
-        if eps is not None:
+        if soft:
             for i, name in enumerate(self.cv_names):
                 if eps[i] > 1e-7:
                     out.append(f"{name}'s soft bound exceeded by up to {eps[i]:.3g}")
