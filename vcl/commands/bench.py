@@ -49,6 +49,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="only these of flood, slow_reader, churn, fast (default: all)")
     m.add_argument("--churn-connections", type=_positive(int), default=None, metavar="N",
                    help="connections the churn scenario opens and closes (default 1000)")
+    m.add_argument("--mpc", action="store_true",
+                   help="one MPC sample on the CSTR (unconstrained, constrained, with soft "
+                   "output bounds) and the Table 4-1 replication's time")
+    m.add_argument("--mpc-no-replication", action="store_true",
+                   help="with --mpc: skip the replication (about a minute)")
 
 
 def _positive(kind: type) -> Callable[[str], Any]:
@@ -83,6 +88,8 @@ def run(args: argparse.Namespace) -> int:
     def progress(text: str) -> None:
         print(text, file=sys.stderr, flush=True)
 
+    if args.mpc:
+        return _mpc(args, progress)
     if args.soak or args.abuse:
         return _modes(args, cfg, progress)
     rep = run_all(cfg, server=not args.no_server, progress=progress)
@@ -90,6 +97,16 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(rep.as_dict(), indent=2))
     else:
         print(format_report(rep, cfg))
+    return 0
+
+
+def _mpc(args: argparse.Namespace, progress: Callable[[str], None]) -> int:
+    from ..controllers.mpc.bench import format_mpc, mpc_bench
+
+    res = mpc_bench(replication=not args.mpc_no_replication, quick=args.quick,
+                    progress=progress)
+    out = {"mpc": res.as_dict(), "machine": {"cpus": os.cpu_count()}}
+    print(json.dumps(out, indent=2) if args.json else format_mpc(res))
     return 0
 
 
