@@ -413,12 +413,23 @@ class Flocking(Controller):
             refs.append((xr, vr))
         return u, dchi, {"P": P, "refs": refs}
 
+    def _traced(self, xc, sig, p):
+        """`law` for these symbols, traced once: the engine asks for `output` and `deriv` of
+        the same stage, and tracing the pairwise terms twice doubled the build time."""
+        memo = getattr(self, "_memo", None)
+        if memo is not None and memo[0] is xc and memo[1] is sig and memo[2] is p:
+            return memo[3]
+        out = self.law(xc, sig, p)
+        self._memo = (xc, sig, p, out)
+        return out
+
     def output(self, xc, sig, p, dt):
-        u, _, _ = self.law(xc, sig, p)
+        u, _, _ = self._traced(xc, sig, p)
         return [u[k] + xc[3 + PER_ROBOT * (k // 2) + k % 2] for k in range(2 * self.n)]
 
     def deriv(self, xc, sig, p, dt):
-        _, dchi, _ = self.law(xc, sig, p)
+        _, dchi, _ = self._traced(xc, sig, p)
+        self._memo = None  # the stage is traced: keep no expression graph alive
         out = [1]  # the clock
         for i, (dc1, dc2) in enumerate(dchi):
             b1, b2 = xc[3 + PER_ROBOT * i], xc[4 + PER_ROBOT * i]

@@ -1,0 +1,291 @@
+// Swarm arena (seed chapter 5): every robot with its heading and trail, its r and R zones
+// (tinted when another robot is inside), the reference points and the leader's path of the
+// flocking controller, obstacles, and live readouts. Styled inline (no page CSS needed) with
+// thick strokes and large text for a projector. Loaded by static/js/animation.js.
+
+const TAU = 2 * Math.PI;
+const TRAILS = [["0", "no trails"], ["2", "2 s trails"], ["5", "5 s trails"], ["15", "15 s trails"]];
+
+export default function create(root, ctx) {
+  const { svg, fmt, variables: vars } = ctx;
+  const wrap = document.createElement("div");
+  wrap.className = "swarm-arena";
+  wrap.style.cssText = "display:flex;flex-direction:column;gap:6px;";
+  root.append(wrap);
+
+  // -- options: what to draw (each a labelled control, usable from the keyboard) ------------
+  const bar = document.createElement("div");
+  bar.style.cssText = "display:flex;flex-wrap:wrap;gap:12px;align-items:center;font-size:15px;";
+  wrap.append(bar);
+  const check = (label, on) => {
+    const l = document.createElement("label");
+    const box = document.createElement("input");
+    box.type = "checkbox";
+    box.checked = on;
+    l.append(box, ` ${label}`);
+    bar.append(l);
+    box.addEventListener("change", () => redraw());
+    return box;
+  };
+  const showZones = check("r and R zones", true);
+  const showRefs = check("references and path", true);
+  const showLabels = check("robot numbers", true);
+  const trailLabel = document.createElement("label");
+  const trailSel = document.createElement("select");
+  for (const [v, text] of TRAILS) trailSel.append(new Option(text, v, v === "5", v === "5"));
+  trailLabel.append("Trails ", trailSel);
+  bar.append(trailLabel);
+  trailSel.addEventListener("change", () => { trails.clear(); redraw(); });
+
+  // -- the arena ---------------------------------------------------------------------------
+  const PX = 640; // drawing width in user units; the SVG scales to its box
+  const el = svg("svg", {
+    class: "swarm", role: "img", "aria-label": "Swarm arena", preserveAspectRatio: "xMidYMid meet",
+    style: "width:100%;height:auto;display:block;max-height:62vh;background:#fbfcfe;border:1px solid #c9d2de;border-radius:6px;",
+  });
+  wrap.append(el);
+  const layer = (name) => { const g = svg("g", { class: name }); el.append(g); return g; };
+  const gGrid = layer("grid");
+  const gObst = layer("obstacles");
+  const gPath = layer("path");
+  const gTrails = layer("trails");
+  const gZones = layer("zones");
+  const gRefs = layer("refs");
+  const gRobots = layer("robots");
+  const gText = layer("labels");
+  const readout = document.createElement("div");
+  readout.className = "swarm-readout";
+  readout.setAttribute("role", "status");
+  readout.style.cssText = "display:flex;flex-wrap:wrap;gap:6px 18px;font-size:17px;font-variant-numeric:tabular-nums;";
+  wrap.append(readout);
+  const fields = {};
+  for (const [key, label] of [["t", "t"], ["dmin", "closest"], ["ncol", "collisions"],
+    ["ferr", "formation error"], ["v1", "peak v1"], ["v2", "peak v2"], ["sat", "clipped"],
+    ["fault", "malfunction"]]) {
+    const span = document.createElement("span");
+    const b = document.createElement("b");
+    b.textContent = `${label}: `;
+    const v = document.createElement("span");
+    v.dataset.field = key;
+    span.append(b, v);
+    readout.append(span);
+    fields[key] = v;
+  }
+
+  let n = 0;
+  let W = 6;
+  let H = 4;
+  let s = PX / W; // px per metre
+  const pad = 14;
+  const X = (x) => pad + x * s;
+  const Y = (y) => pad + (H - y) * s;
+  const robots = [];
+  const trails = new Map(); // robot -> [[t, x, y], ...]
+  let last = { values: {}, state: null };
+
+  function layout(state) {
+    const p = state.plant_params ?? {};
+    const w = p.width ?? 6;
+    const h = p.height ?? 4;
+    const count = Math.round(p.N ?? 0);
+    if (w === W && h === H && count === n && robots.length) return;
+    W = w; H = h; n = count;
+    s = PX / W;
+    el.setAttribute("viewBox", `0 0 ${PX + 2 * pad} ${H * s + 2 * pad}`);
+    gGrid.replaceChildren();
+    gGrid.append(svg("rect", { x: X(0), y: Y(H), width: W * s, height: H * s, fill: "none", stroke: "#8795a8", "stroke-width": 2 }));
+    const step = W > 20 ? 5 : 1;
+    for (let gx = step; gx < W; gx += step) gGrid.append(svg("line", { x1: X(gx), y1: Y(0), x2: X(gx), y2: Y(H), stroke: "#e3e8ef", "stroke-width": 1 }));
+    for (let gy = step; gy < H; gy += step) gGrid.append(svg("line", { x1: X(0), y1: Y(gy), x2: X(W), y2: Y(gy), stroke: "#e3e8ef", "stroke-width": 1 }));
+    gGrid.append(svg("text", { x: X(W) - 4, y: Y(0) - 6, "text-anchor": "end", "font-size": 14, fill: "#5b6778", text: `${fmt(W)} × ${fmt(H)} m` }));
+    for (const g of [gRobots, gZones, gRefs, gTrails, gText]) g.replaceChildren();
+    robots.length = 0;
+    trails.clear();
+    for (let i = 1; i <= n; i++) {
+      const color = vars[`x1_${i}`]?.color ?? "#1f77b4";
+      const zoneR = svg("circle", { class: "zone-R", fill: "none", stroke: "#9aa6b6", "stroke-width": 1.2, "stroke-dasharray": "5 4" });
+      const zoner = svg("circle", { class: "zone-r", fill: "none", stroke: "#9aa6b6", "stroke-width": 1.2 });
+      gZones.append(zoneR, zoner);
+      const trail = svg("polyline", { fill: "none", stroke: color, "stroke-width": 2, "stroke-opacity": 0.45 });
+      gTrails.append(trail);
+      const ref = svg("path", { stroke: color, "stroke-width": 2.5, fill: "none" });
+      gRefs.append(ref);
+      const body = svg("g", { class: "robot", "data-robot": i });
+      const disc = svg("circle", { r: 8, fill: color, stroke: "#1d2633", "stroke-width": 2 });
+      const nose = svg("line", { x1: 0, y1: 0, x2: 16, y2: 0, stroke: "#1d2633", "stroke-width": 3.5, "stroke-linecap": "round" });
+      body.append(disc, nose);
+      gRobots.append(body);
+      const label = svg("text", { "font-size": 15, "font-weight": 700, fill: "#1d2633", text: String(i) });
+      gText.append(label);
+      robots.push({ i, body, disc, nose, zoneR, zoner, trail, ref, label, color });
+    }
+    el.dataset.robots = String(n);
+  }
+
+  // -- the flocking controller's reference, recomputed for the drawing ---------------------
+  function leader(c, t) {
+    const A = c.A, w = c.omega, ph = w * t + c.phase;
+    if (c.path === 1) {
+      return { P: [c.c1 + A * Math.sin(ph), c.c2 + A * Math.sin(ph) * Math.cos(ph)],
+        V: [A * w * Math.cos(ph), A * w * Math.cos(2 * ph)] };
+    }
+    if (c.path === 2) {
+      const ux = Math.cos(c.psi), uy = Math.sin(c.psi);
+      return { P: [c.c1 + c.v_line * t * ux, c.c2 + c.v_line * t * uy], V: [c.v_line * ux, c.v_line * uy] };
+    }
+    return { P: [c.c1 + A * Math.cos(ph), c.c2 + A * Math.sin(ph)], V: [-A * w * Math.sin(ph), A * w * Math.cos(ph)] };
+  }
+
+  function references(values, state) {
+    if (state.controller !== "flocking" || state.mode !== "auto") return null;
+    const c = state.controller_params;
+    const t = values.t ?? state.t;
+    const L = leader(c, t);
+    const shift = [values.r_cx ?? 0, values.r_cy ?? 0];
+    const P = [L.P[0] + shift[0], L.P[1] + shift[1]];
+    const theta = c.frame === 1 ? (values.x3_1 ?? 0) : Math.atan2(L.V[1], L.V[0]);
+    const ct = Math.cos(theta), st = Math.sin(theta);
+    const refs = [];
+    for (let i = 1; i <= n; i++) {
+      let d1 = c[`d1_${i}`] ?? 0, d2 = c[`d2_${i}`] ?? 0;
+      if (i === 1 && c.leader === 1) { d1 = 0; d2 = 0; }
+      const D = c.formation === 1 ? [d1 * ct - d2 * st, d2 * ct + d1 * st] : [d1, d2];
+      refs.push([P[0] + D[0], P[1] + D[1]]);
+    }
+    const path = [];
+    if (c.path === 2) {
+      for (const k of [-1, 1]) path.push(leader(c, t + k * (W + H) / Math.max(Math.abs(c.v_line), 1e-3)).P);
+    } else {
+      const period = TAU / Math.max(Math.abs(c.omega), 1e-3);
+      for (let k = 0; k <= 96; k++) path.push(leader(c, t + (period * k) / 96).P);
+    }
+    return { refs, P, path: path.map(([x, y]) => [x + shift[0], y + shift[1]]), c };
+  }
+
+  function redraw() { if (last.state) draw(last.values, last.state); }
+
+  function draw(values, state) {
+    layout(state);
+    const p = state.plant_params ?? {};
+    const c = state.controller === "flocking" ? state.controller_params : null;
+    const t = values.t ?? state.t ?? 0;
+    const r = c ? c.r : p.d_col;
+    const R = c ? c.R : p.d_col;
+    const bodyR = Math.max(4, ((p.d_col ?? 0.3) / 2) * s); // bodies touch at the collision distance
+    const pos = robots.map(({ i }) => [values[`x1_${i}`], values[`x2_${i}`], values[`x3_${i}`]]);
+    const keep = Number(trailSel.value);
+    // inside[i]: 2 when another robot is within r, 1 within R
+    const inside = new Array(n).fill(0);
+    {
+      for (let a = 0; a < n; a++) {
+        const [xa, ya] = pos[a];
+        if (!Number.isFinite(xa)) continue;
+        for (let b = a + 1; b < n; b++) {
+          const dx = xa - pos[b][0], dy = ya - pos[b][1];
+          const d = Math.hypot(dx, dy);
+          const lvl = d < r ? 2 : d < R ? 1 : 0;
+          if (lvl > inside[a]) inside[a] = lvl;
+          if (lvl > inside[b]) inside[b] = lvl;
+        }
+      }
+    }
+    const fault = Math.round(p.fault_robot ?? 0);
+    const faultOn = fault > 0 && t >= p.fault_start && t < p.fault_start + p.fault_for;
+    for (let k = 0; k < robots.length; k++) {
+      const rb = robots[k];
+      const [x, y, th] = pos[k];
+      const shown = Number.isFinite(x) && Number.isFinite(y);
+      rb.body.style.display = shown ? "" : "none";
+      rb.label.style.display = shown && showLabels.checked && n <= 30 ? "" : "none";
+      if (!shown) { rb.zoneR.style.display = rb.zoner.style.display = "none"; continue; }
+      const px = X(x), py = Y(y);
+      const a = Number.isFinite(th) ? th : 0;
+      rb.body.setAttribute("transform", `translate(${px.toFixed(1)} ${py.toFixed(1)}) rotate(${(-a * 180 / Math.PI).toFixed(1)})`);
+      rb.disc.setAttribute("r", bodyR.toFixed(1));
+      rb.nose.setAttribute("x2", (bodyR + Math.max(8, bodyR)).toFixed(1));
+      const bad = faultOn && rb.i === fault;
+      rb.disc.setAttribute("stroke", bad ? "#d62728" : "#1d2633");
+      rb.disc.setAttribute("stroke-width", bad ? 5 : 2);
+      rb.body.dataset.fault = bad ? "true" : "false";
+      const leads = c && c.leader === 1 && rb.i === 1;
+      rb.disc.setAttribute("stroke-dasharray", leads ? "4 2" : "");
+      rb.label.setAttribute("x", (px + bodyR + 3).toFixed(1));
+      rb.label.setAttribute("y", (py - bodyR - 2).toFixed(1));
+      const zones = showZones.checked;
+      rb.zoneR.style.display = rb.zoner.style.display = zones ? "" : "none";
+      if (zones) {
+        for (const [node, rad, lvl] of [[rb.zoneR, R, 1], [rb.zoner, r, 2]]) {
+          node.setAttribute("cx", px.toFixed(1));
+          node.setAttribute("cy", py.toFixed(1));
+          node.setAttribute("r", Math.max(0, rad * s).toFixed(1));
+          const hit = inside[k] >= lvl;
+          node.setAttribute("fill", hit ? (lvl === 2 ? "rgba(214,39,40,0.28)" : "rgba(255,160,0,0.18)") : "none");
+          node.setAttribute("stroke", hit ? (lvl === 2 ? "#d62728" : "#e08a00") : "#9aa6b6");
+        }
+        rb.zoneR.dataset.occupied = String(inside[k] >= 1);
+        rb.zoner.dataset.occupied = String(inside[k] >= 2);
+      }
+      // trails, kept for `keep` seconds of simulated time
+      let tr = trails.get(rb.i);
+      if (!tr) { tr = []; trails.set(rb.i, tr); }
+      if (tr.length && t < tr[tr.length - 1][0]) tr.length = 0; // the run was cleared
+      if (keep > 0) {
+        tr.push([t, x, y]);
+        while (tr.length && tr[0][0] < t - keep) tr.shift();
+        rb.trail.setAttribute("points", tr.map(([, tx, ty]) => `${X(tx).toFixed(1)},${Y(ty).toFixed(1)}`).join(" "));
+      } else {
+        tr.length = 0;
+        rb.trail.setAttribute("points", "");
+      }
+    }
+    // obstacles
+    gObst.replaceChildren();
+    for (let k = 1; k <= 3; k++) {
+      const rad = values[`o${k}_r`];
+      if (!(rad > 0)) continue;
+      gObst.append(svg("circle", { class: "obstacle", cx: X(values[`o${k}_x`]), cy: Y(values[`o${k}_y`]), r: rad * s, fill: "#7f8a99", "fill-opacity": 0.55, stroke: "#3f4957", "stroke-width": 2 }));
+    }
+    // references and the leader's path
+    const ref = references(values, state);
+    gPath.replaceChildren();
+    let ferr = null;
+    if (ref && showRefs.checked) {
+      gPath.append(svg("polyline", { points: ref.path.map(([x, y]) => `${X(x).toFixed(1)},${Y(y).toFixed(1)}`).join(" "), fill: "none", stroke: "#444", "stroke-width": 2, "stroke-dasharray": "8 6" }));
+      gPath.append(svg("circle", { class: "virtual-leader", cx: X(ref.P[0]), cy: Y(ref.P[1]), r: 7, fill: "#fff", stroke: "#111", "stroke-width": 3 }));
+    }
+    if (ref) {
+      let sum = 0, m = 0;
+      robots.forEach((rb, k) => {
+        const [x, y] = pos[k];
+        const [qx, qy] = ref.refs[k];
+        const e = 7;
+        rb.ref.setAttribute("d", showRefs.checked ? `M${X(qx) - e} ${Y(qy) - e} L${X(qx) + e} ${Y(qy) + e} M${X(qx) - e} ${Y(qy) + e} L${X(qx) + e} ${Y(qy) - e}` : "");
+        if (Number.isFinite(x)) { sum += (x - qx) ** 2 + (y - qy) ** 2; m += 1; }
+      });
+      ferr = m ? Math.sqrt(sum / m) : null;
+    } else {
+      robots.forEach((rb) => rb.ref.setAttribute("d", ""));
+    }
+    // readouts
+    fields.t.textContent = `${fmt(t)} s`;
+    fields.dmin.textContent = Number.isFinite(values.d_min)
+      ? `${fmt(values.d_min)} m (robots ${values.i_min} and ${values.j_min})` : "–";
+    fields.ncol.textContent = Number.isFinite(values.n_col) ? String(values.n_col) : "–";
+    fields.ncol.style.color = values.n_col > 0 ? "#c01d1e" : "";
+    fields.ferr.textContent = ferr === null ? "–" : `${fmt(ferr)} m RMS`;
+    fields.v1.textContent = Number.isFinite(values.v1_peak) ? `${fmt(values.v1_peak)} m/s` : "–";
+    fields.v2.textContent = Number.isFinite(values.v2_peak) ? `${fmt(values.v2_peak)} rad/s` : "–";
+    fields.sat.textContent = p.limits ? `${values.n_sat ?? 0} robot(s) at a limit` : "limits off";
+    fields.sat.style.color = p.limits && values.n_sat > 0 ? "#c01d1e" : "";
+    fields.fault.textContent = faultOn ? `robot ${fault} (until ${fmt(p.fault_start + p.fault_for)} s)` : "none";
+    el.setAttribute("aria-label", `Swarm arena: ${n} robots; closest pair ${fields.dmin.textContent}; ${fields.ncol.textContent} collisions`);
+  }
+
+  return {
+    update(values, state) {
+      last = { values, state };
+      draw(values, state);
+    },
+    destroy() { wrap.remove(); },
+  };
+}

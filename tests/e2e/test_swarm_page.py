@@ -1,0 +1,66 @@
+"""The swarm in the real page (issue 9): pick the plant and the flocking law, close the loop,
+run, and see the robots drawn in the arena where the server puts them."""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.e2e._page import button, state, wait_until
+
+pytestmark = pytest.mark.e2e
+
+
+def _robots(page) -> list[dict]:
+    return page.evaluate(
+        "() => [...document.querySelectorAll('svg.swarm g.robot')].map(g => ({"
+        " i: +g.dataset.robot, shown: g.style.display !== 'none',"
+        " m: g.transform.baseVal.consolidate()?.matrix }))"
+        ".map(r => ({i: r.i, shown: r.shown, x: r.m && r.m.e, y: r.m && r.m.f,"
+        " a: r.m && Math.atan2(r.m.b, r.m.a)}))")
+
+
+def test_the_swarm_is_drawn_and_follows_the_server(lab_page):
+    page, rec = lab_page
+    page.get_by_role("combobox", name="Plant", exact=True).select_option("swarm")
+    page.wait_for_function("() => window.VCL.app.state.plant === 'swarm'")
+    page.get_by_role("combobox", name="Controller", exact=True).select_option("flocking")
+    page.wait_for_function("() => window.VCL.app.state.controller === 'flocking'"
+                           " && !window.VCL.app.state.preparing", timeout=60000)
+    page.wait_for_selector("svg.swarm g.robot", state="attached", timeout=20000)
+    assert page.evaluate("() => document.querySelector('svg.swarm').dataset.robots") == "3"
+    button(page, "Auto").click()
+    button(page, "Run").click()
+    # Under load a session may run below real time: wait for simulated, not wall, time.
+    page.wait_for_function("() => (window.VCL.app.animation.values.t ?? 0) > 1", timeout=120000)
+    button(page, "Stop").click()
+    page.wait_for_function("() => !window.VCL.app.state.running")
+    # The drawing agrees with the server's latest poses, headings included.
+    wait_until(lambda: page.evaluate("() => !!document.querySelector('svg.swarm .virtual-leader')"),
+               what="the virtual leader is drawn in Auto")
+    values = page.evaluate("() => window.VCL.app.animation.values")
+    robots = wait_until(lambda: (r := _robots(page)) and all(b["shown"] for b in r) and r,
+                        what="three robots drawn")
+    # Pixels per metre and the arena's origin from robots 1 and 2; robot 3 must then fall
+    # where its pose puts it (x to the right, y up), heading included.
+    (a, b) = robots[0], robots[1]
+    s = (a["x"] - b["x"]) / (values["x1_1"] - values["x1_2"])
+    assert s > 50
+    ox, oy = a["x"] - s * values["x1_1"], a["y"] + s * values["x2_1"]
+    for r in robots:
+        i = r["i"]
+        assert r["x"] == pytest.approx(ox + s * values[f"x1_{i}"], abs=1.0)
+        assert r["y"] == pytest.approx(oy - s * values[f"x2_{i}"], abs=1.0)
+        d = (-r["a"] - values[f"x3_{i}"] + 3.14159) % 6.28318 - 3.14159  # SVG's y runs down
+        assert abs(d) < 0.01
+    # The R zones are tinted exactly for the robots with another within R.
+    R = state(page, "controller_params.R")
+    occupied = page.evaluate("() => [...document.querySelectorAll('svg.swarm .zone-R')]"
+                             ".map(z => z.dataset.occupied === 'true')")
+    pos = [(values[f"x1_{i}"], values[f"x2_{i}"]) for i in (1, 2, 3)]
+    near = [any(((p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2) ** 0.5 < R
+                for q in pos if q is not p) for p in pos]
+    assert occupied == near
+    readout = page.get_by_role("status").filter(has_text="closest").inner_text()
+    assert "closest" in readout and "formation error" in readout
+    assert state(page, "mode") == "auto"
+    assert not [e for e in rec.errors if "favicon" not in e], rec.errors
