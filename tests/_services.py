@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 
-__all__ = ["free_port", "redis_server", "need"]
+__all__ = ["free_port", "redis_server", "haproxy", "need"]
 
 
 def free_port() -> int:
@@ -63,6 +63,24 @@ def redis_server() -> Iterator[str]:
         try:
             _wait_port(port, proc, "redis-server")
             yield f"redis://127.0.0.1:{port}/0"
+        finally:
+            proc.terminate()
+            proc.wait(10)
+
+
+@contextlib.contextmanager
+def haproxy(servers: list[str]) -> Iterator[str]:
+    """HAProxy on a free port in front of ``servers`` (HOST:PORT each), with the configuration
+    `vcl haproxy` prints; yields its base URL."""
+    need("haproxy", "haproxy")
+    from vcl.cluster.haproxy import render_config, start_haproxy
+
+    port = free_port()
+    with tempfile.TemporaryDirectory() as tmp:
+        proc = start_haproxy(render_config(f"127.0.0.1:{port}", servers), Path(tmp))
+        try:
+            _wait_port(port, proc, "haproxy")
+            yield f"http://127.0.0.1:{port}"
         finally:
             proc.terminate()
             proc.wait(10)

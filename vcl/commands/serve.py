@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import errno
+import os
 import socket
 from pathlib import Path
 
@@ -37,10 +38,40 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    "an example)")
     p.add_argument("--grace-period", type=float, default=None, metavar="SECONDS",
                    help="how long a closed tab's session is kept for a reload (default 60)")
+    p.add_argument("--workers", metavar="N", default="1", type=_workers,
+                   help="worker processes behind HAProxy on the one port (an integer, or "
+                   "'auto': one per core; default 1, no other service needed); see "
+                   "docs/deploy.md")
     p.add_argument("--redis", metavar="URL", default=None,
                    help="checkpoint every session in Redis (redis://HOST:PORT/DB), so that a "
                    "reload finds it on any worker or host (docs/deploy.md; default: VCL_REDIS, "
                    "else none)")
+
+
+def _workers(text: str) -> int:
+    if text == "auto":
+        return os.cpu_count() or 1
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: a number of workers, or 'auto'") from None
+    if not 1 <= n <= 64:
+        raise argparse.ArgumentTypeError(f"{n}: between 1 and 64 workers")
+    return n
+
+
+def _forwarded(args: argparse.Namespace) -> list[str]:
+    """The options every worker of ``--workers N`` gets (all but the address and N)."""
+    out: list[str] = []
+    for folder in args.plugins:
+        out += ["--plugins", str(folder)]
+    for item in args.lock:
+        out += ["--lock", item]
+    for flag, value in (("--labs", args.labs), ("--grace-period", args.grace_period),
+                        ("--redis", args.redis)):
+        if value is not None:
+            out += [flag, str(value)]
+    return out
 
 
 def parse_locks(items: list[str]) -> dict[str, str]:
@@ -116,5 +147,17 @@ def run(args: argparse.Namespace) -> int:
         flag = "--lock " if where.startswith(tuple(Locks.model_fields)) else "--"
         raise CommandError(f"{flag}{where}: {err['msg']}") from None
     _check_port_free(settings.host, settings.port)  # type: ignore[attr-defined]
+    if args.workers > 1:
+        from ..cluster.haproxy import find_haproxy
+        from ..cluster.workers import serve_workers
+
+        if find_haproxy() is None:
+            raise CommandError(f"--workers {args.workers} runs the workers behind HAProxy, "
+                               "which is not installed (Debian: apt-get install haproxy); "
+                               "or leave --workers out for one process")
+        if settings.port == 0:  # type: ignore[attr-defined]
+            raise CommandError("--workers needs a fixed --port (HAProxy listens on it)")
+        return serve_workers(settings.host, settings.port, args.workers,  # type: ignore[attr-defined]
+                             _forwarded(args), settings.redis)  # type: ignore[attr-defined]
     result = serve(settings)
     return int(result or 0)

@@ -25,6 +25,12 @@ def catalog(catalog: CatalogDep) -> dict[str, Any]:
     return catalog
 
 
+@router.get("/health")
+def health(manager: ManagerDep) -> dict[str, Any]:
+    """Whether this worker serves (HAProxy's health check), and its number of sessions."""
+    return {"status": "ok", "sessions": len(manager.sessions)}
+
+
 @router.get("/sessions/{sid}/export")
 async def export(
     sid: str,
