@@ -25,6 +25,7 @@ and its outputs: the next ``z`` and, at the start of the step, ``[u (MVs); y (ou
 
 from __future__ import annotations
 
+import functools
 import threading
 from collections import OrderedDict
 from concurrent.futures import ThreadPoolExecutor
@@ -136,9 +137,10 @@ class StepProgram:
     _in_flight: set[tuple] = field(default_factory=set)
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
-    @property
+    @functools.cached_property
     def sub(self) -> int:
-        """Grid points per step (2 for tables whose nodes are multiples of 1/2)."""
+        """Grid points per step (2 for tables whose nodes are multiples of 1/2); asked several
+        times a period, so computed once."""
         for m in (1, 2, 3, 4, 6):
             if all(abs(ci * m - round(ci * m)) < 1e-12 for ci in self.c):
                 return m
