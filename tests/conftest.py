@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import contextlib
 import json
+import os
+import tempfile
 import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
@@ -32,6 +34,10 @@ from vcl.launch import launch
 from vcl.messages import parse_outbound
 
 ROOT = Path(__file__).resolve().parent.parent
+
+# Servers started by the tests sign their exports with a secret of the tests' own, never the
+# user's (vcl.labs.signing): set before any server starts, inherited by their processes.
+os.environ.setdefault("VCL_SECRET_FILE", str(Path(tempfile.gettempdir()) / "vcl-tests-secret"))
 
 
 @contextlib.contextmanager

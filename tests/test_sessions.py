@@ -277,7 +277,8 @@ def test_export_csv_parses_and_matches_the_frames(live_server, lab):
     lines = text.splitlines()
     comments = [ln for ln in lines if ln.startswith("#")]
     body = [ln for ln in lines if not ln.startswith("#")]
-    assert lines[: len(comments)] == comments  # comments first
+    assert lines[: len(comments) - 1] == comments[:-1]  # comments first
+    assert lines[-1] == comments[-1] and lines[-1].startswith("# signature: hmac-sha256 ")
     joined = "\n".join(comments)
     for needle in ("plant: dc_motor", "controller: pid", "plant parameter: R = 2 Ω",
                    "controller parameter: Kc = 1", "mode: manual", "pairing: V -> omega",
@@ -303,8 +304,9 @@ def test_export_csv_parses_and_matches_the_frames(live_server, lab):
     status, headers, text = http_get(f"{live_server}/api/sessions/{c.session}/export"
                                      "?format=ascii")
     assert status == 200 and headers["content-disposition"].endswith('.txt"')
-    table = np.loadtxt(io.StringIO(text), comments="#", skiprows=sum(
-        ln.startswith("#") for ln in text.splitlines()) + 1)
+    lead = next(i for i, ln in enumerate(text.splitlines()) if not ln.startswith("#"))
+    # The header comments, the column names, then the data (and the signature, a comment).
+    table = np.loadtxt(io.StringIO(text), comments="#", skiprows=lead + 1)
     np.testing.assert_allclose(table[:, 2], omega_frames, rtol=1e-7, atol=1e-12)
 
 

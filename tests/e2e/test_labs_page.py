@@ -5,8 +5,11 @@ from __future__ import annotations
 
 import hashlib
 import os
+import subprocess
+import sys
 import time
 import urllib.request
+from pathlib import Path
 
 import pytest
 
@@ -80,8 +83,18 @@ def labs_server(tmp_path_factory):
     folder = tmp_path_factory.mktemp("labs")
     (folder / "hw.toml").write_text(HOMEWORK, encoding="utf-8")
     (folder / "broken.toml").write_text(BROKEN, encoding="utf-8")
-    with start_server(args=["--labs", str(folder)]) as url:
+    # The server's secret in a folder of the test's own (never the user's configuration).
+    secret = tmp_path_factory.mktemp("config") / "secret"
+    with start_server(args=["--labs", str(folder)], env={"VCL_SECRET_FILE": str(secret)}) as url:
+        _SECRETS[url] = str(secret)
         yield url, folder
+
+
+_SECRETS: dict[str, str] = {}
+
+
+def _secret_of(url: str) -> str:
+    return _SECRETS[url]
 
 
 def _open(browser, url: str):
@@ -283,6 +296,27 @@ def test_checks_are_judged_live_on_the_simulation_tab(browser, labs_server):
         assert item.inner_text().startswith("✗Overshoot: not met · 19.6%, wanted ≤ 5% (off by")
         assert page.locator("#checks-summary").inner_text() == "2 of 3 checks met"
         page.screenshot(path="/tmp/vcl_e2e_lab_checks.png")
+        # The export a student hands in: the checks' verdicts, signed; one changed sample fails.
+        with page.expect_download() as dl:
+            page.get_by_role("button", name="Export", exact=True).click()
+        path = Path(dl.value.path())
+        text = path.read_text(encoding="utf-8")
+        assert "# check: Overshoot: not met (19.6%, wanted ≤ 5%)\n" in text
+        assert "# check: Settling time: met (5.2" in text
+        env = {**os.environ, "VCL_SECRET_FILE": _secret_of(url)}
+        ok = subprocess.run([sys.executable, "-m", "vcl.cli", "verify", str(path)], env=env,
+                            capture_output=True, text=True, timeout=60)
+        assert ok.returncode == 0 and ": OK: unmodified" in ok.stdout, ok
+        rows = text.splitlines()
+        k = next(i for i, line in enumerate(rows) if line.startswith("t,")) + 100
+        cells = rows[k].split(",")
+        cells[1] = f"{float(cells[1]) + 0.01:.10g}"  # a student "improves" one sample
+        rows[k] = ",".join(cells)
+        tampered = path.with_name("tampered.csv")
+        tampered.write_text("\n".join(rows) + "\n", encoding="utf-8")
+        bad = subprocess.run([sys.executable, "-m", "vcl.cli", "verify", str(tampered)],
+                             env=env, capture_output=True, text=True, timeout=60)
+        assert bad.returncode == 1 and "NOT VERIFIED: the signature does not match" in bad.stdout
         # The student tunes: tau_i = tau cancels the plant's pole, a first-order loop that does
         # not overshoot. Clear and run again: every check met.
         box_ti = page.locator("#p-controller-tau_i")

@@ -9,8 +9,8 @@ from typing import Any, Literal
 from fastapi import APIRouter, HTTPException, Query
 from fastapi.responses import Response
 
-from ..export import export_filename, to_ascii, to_csv
-from ..labs import export_lines
+from ..export import export_filename
+from ..labs.handin import handin
 from ..sessions import snapshot
 from .deps import CatalogDep, ManagerDep
 
@@ -45,9 +45,9 @@ async def export(
     # Copy on the event loop (between two periods), format in a thread: a long run takes a
     # moment to write and must not hold up the other sessions.
     snap = snapshot(session.sim)
-    fn = to_csv if format == "csv" else to_ascii
-    lab = export_lines(session.lab, session.student, session.draws, session.seed_from)
-    text = await asyncio.to_thread(lambda: fn(snap, now, lab=lab))
+    # The lab's lines, the checks' verdicts and the server's signature (`vcl verify` reads it).
+    text = await asyncio.to_thread(handin, snap, format, now, session.lab, session.student,
+                                   dict(session.draws), session.seed_from)
     name = export_filename(snap, format, now)
     media = "text/csv" if format == "csv" else "text/plain"
     return Response(text, media_type=f"{media}; charset=utf-8",
