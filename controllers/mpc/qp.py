@@ -134,7 +134,25 @@ class QP:
         if rows:
             args.update(a=ca.DM(A), lba=ca.vertcat(*lba), uba=ca.vertcat(*uba))
         res = conic(**args)
-        self._fn = ca.Function("mpc_sample", [th, u1, bv], [res["x"]])
+        # Beside the solution, what Python would otherwise check with a dozen small NumPy
+        # calls: whether the first move can meet the hard bounds at all, the largest breach of a
+        # hard bound (a failed solve shows as one: its verdict is not visible from inside a
+        # CasADi function), and which bounds are active, move by move.
+        x = res["x"]
+        U = ca.reshape(x[:nU], nu, Nc)  # column j: move j + 1
+        tol = 1e-7 * (1 + ca.fabs(U))
+        prev = ca.horzcat(u1, U[:, :Nc - 1]) if Nc > 1 else u1
+        dU = ca.fabs(U - prev)
+        umaxm, uminm, dumm = (ca.repmat(v, 1, Nc) for v in (umax, umin, dumax))
+        breach = ca.mmax(ca.vertcat(ca.vec(uminm - U), ca.vec(U - umaxm), ca.vec(dU - dumm), 0))
+        blocked = ca.mmax(ca.vertcat(ca.fmax(umin, u1 - dumax) - ca.fmin(umax, u1 + dumax), -1))
+        flags = ca.vertcat(ca.vec(U >= umaxm - tol), ca.vec(U <= uminm + tol),
+                           ca.vec(dU >= dumm - tol))
+        self._fn = ca.Function("mpc_sample", [th, u1, bv],
+                               [ca.vertcat(x, breach, blocked, flags)])
+        self._nv, self._nU = nv, nU
+        self._last_flags: bytes | None = None
+        self._last_active: tuple[str, ...] = ()
 
     @staticmethod
     def pack(b: Bounds) -> np.ndarray:
@@ -142,28 +160,26 @@ class QP:
 
     def solve(self, theta: np.ndarray, u1: np.ndarray, b: Bounds,
               packed: np.ndarray | None = None) -> Solution:
-        nu, Nc = self.nu, self.Nc
-        nU = Nc * nu
-        blocked = self.infeasible(u1, b)
-        if blocked:
-            return Solution(np.tile(u1, Nc), False, blocked)
-        v = np.asarray(self._fn(theta, u1, self.pack(b) if packed is None else packed),
-                       dtype=float).ravel()
-        U = v[:nU]
-        if not np.all(np.isfinite(v)):
+        nU, nv = self._nU, self._nv
+        out = self._fn(theta, u1, self.pack(b) if packed is None else packed).full().ravel()
+        U = out[:nU]
+        if out[nv + 1] > 0:  # no first move meets the input bounds and the rate limits
+            return Solution(np.tile(u1, self.Nc), False, self.infeasible(u1, b))
+        if not np.isfinite(out[:nv + 1]).all():
             return Solution(U, False, "the solver returned no number")
-        # The solver's verdict is not visible inside a CasADi function: a failed solve shows
-        # as a point that breaks a hard bound.
-        Um = U.reshape(Nc, nu)
-        scale = 1e-6 * (1.0 + float(np.max(np.abs(U), initial=0)))
-        viol = max(float(np.max(b.u_min - Um, initial=0)), float(np.max(Um - b.u_max, initial=0)))
-        if self.rate:
-            dU = np.abs(np.diff(np.vstack([u1[None, :], Um]), axis=0))
-            viol = max(viol, float(np.max(dU - b.du_max, initial=0)))
-        if viol > scale:
-            return Solution(U, False, f"its answer breaks a hard bound by {viol:.3g}")
-        eps = v[nU:] if self.out else None
-        return Solution(U, True, "solved", self._active(U, u1, eps, b), eps)
+        breach = out[nv]
+        if breach > 1e-6 * (1.0 + np.abs(U).max()):
+            return Solution(U, False, f"its answer breaks a hard bound by {breach:.3g}")
+        eps = out[nU:nv] if self.out else None
+        flags = out[nv + 2:]
+        soft = eps is not None and (eps > 1e-7).any()
+        if not soft and not flags.any():
+            return Solution(U, True, "solved", (), eps)
+        key = flags.tobytes() + (eps.round(4).tobytes() if soft else b"")
+        if key != self._last_flags:  # the words only when the active set changed
+            self._last_flags = key
+            self._last_active = self._active(flags, eps)
+        return Solution(U, True, "solved", self._last_active, eps)
 
     def infeasible(self, u1: np.ndarray, b: Bounds) -> str:
         """Why no input sequence meets the hard bounds, or "": the first move must stay
@@ -178,17 +194,12 @@ class QP:
                 f"{b.du_max[i]:.4g} from its bounds [{b.u_min[i]:.4g}, {b.u_max[i]:.4g}]: "
                 "no first move meets both")
 
-    def _active(self, U, u1, eps, b: Bounds) -> tuple[str, ...]:
-        Um = U.reshape(self.Nc, self.nu)
-        tol = 1e-7 * (1.0 + np.abs(Um))
-        upper = Um >= b.u_max - tol
-        lower = Um <= b.u_min + tol
-        rate = np.abs(np.diff(np.vstack([u1[None, :], Um]), axis=0)) >= b.du_max - tol
-        soft = eps is not None and bool(np.any(eps > 1e-7))
-        if not (upper.any() or lower.any() or rate.any() or soft):
-            return ()
+    def _active(self, flags: np.ndarray, eps) -> tuple[str, ...]:
+        nu, Nc = self.nu, self.Nc
+        upper, lower, rate = (flags[k * nu * Nc:(k + 1) * nu * Nc].reshape(Nc, nu) > 0.5
+                              for k in range(3))
         out = []
-        for j in range(self.Nc):
+        for j in range(Nc):
             for i, name in enumerate(self.mv_names):
                 if upper[j, i]:
                     out.append(f"{name} at its upper bound at move {j + 1}")
@@ -196,7 +207,7 @@ class QP:
                     out.append(f"{name} at its lower bound at move {j + 1}")
                 if rate[j, i]:
                     out.append(f"{name}'s rate limit at move {j + 1}")
-        if soft:
+        if eps is not None:
             for i, name in enumerate(self.cv_names):
                 if eps[i] > 1e-7:
                     out.append(f"{name}'s soft bound exceeded by up to {eps[i]:.3g}")
