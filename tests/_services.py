@@ -40,15 +40,25 @@ def need(binary: str, package: str) -> str:
     return path
 
 
-def _wait_port(port: int, proc: subprocess.Popen, what: str, timeout: float = 10.0) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            raise RuntimeError(f"{what} exited with {proc.returncode}")
-        with contextlib.suppress(OSError), socket.create_connection(("127.0.0.1", port), 0.2):
-            return
-        time.sleep(0.05)
-    raise RuntimeError(f"{what} did not listen on {port} within {timeout} s")
+@contextlib.contextmanager
+def _serving(proc: subprocess.Popen, port: int, what: str, timeout: float = 10.0
+             ) -> Iterator[None]:
+    """Wait until ``proc`` listens on ``port``; stop it when the block ends."""
+    try:
+        deadline = time.monotonic() + timeout
+        while True:
+            if proc.poll() is not None:
+                raise RuntimeError(f"{what} exited with {proc.returncode}")
+            with contextlib.suppress(OSError), socket.create_connection(("127.0.0.1", port),
+                                                                        0.2):
+                break
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"{what} did not listen on {port} within {timeout} s")
+            time.sleep(0.05)
+        yield
+    finally:
+        proc.terminate()
+        proc.wait(10)
 
 
 @contextlib.contextmanager
@@ -60,12 +70,8 @@ def redis_server() -> Iterator[str]:
         proc = subprocess.Popen([binary, "--port", str(port), "--bind", "127.0.0.1",
                                  "--save", "", "--appendonly", "no", "--dir", tmp],
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        try:
-            _wait_port(port, proc, "redis-server")
+        with _serving(proc, port, "redis-server"):
             yield f"redis://127.0.0.1:{port}/0"
-        finally:
-            proc.terminate()
-            proc.wait(10)
 
 
 @contextlib.contextmanager
@@ -78,9 +84,5 @@ def haproxy(servers: list[str]) -> Iterator[str]:
     port = free_port()
     with tempfile.TemporaryDirectory() as tmp:
         proc = start_haproxy(render_config(f"127.0.0.1:{port}", servers), Path(tmp))
-        try:
-            _wait_port(port, proc, "haproxy")
+        with _serving(proc, port, "haproxy"):
             yield f"http://127.0.0.1:{port}"
-        finally:
-            proc.terminate()
-            proc.wait(10)

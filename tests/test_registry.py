@@ -39,23 +39,29 @@ def test_a_missing_plugin_folder_is_a_problem_not_a_crash(tmp_path):
     assert "dc_motor" in reg.plants
 
 
-def test_a_second_module_with_a_taken_name_is_skipped(tmp_path):
-    (tmp_path / "again.py").write_text(textwrap.dedent('''
+def _first_order(name: str, title: str, rhs: str, imports: str = "") -> str:
+    """The source of a plugin plant dx/dt = rhs with one state, input and output."""
+    return textwrap.dedent(f'''
         from vcl import Plant, Variable, register_plant
+        {imports}
 
         @register_plant
-        class Again(Plant):
-            name = "dc_motor"
-            title = "Another motor"
+        class Plugin(Plant):
+            name = "{name}"
+            title = "{title}"
             doc = "x"
             states = (Variable("x", "x", "", "#000000", "state"),)
             inputs = (Variable("u", "u", "", "#000000", "mv"),)
             outputs = (Variable("x", "x", "", "#000000", "pv"),)
-            pairings = {"u": ("x",)}
+            pairings = {{"u": ("x",)}}
 
             def f(self, t, x, u, d, p):
-                return [u[0]]
-    '''))
+                return [{rhs}]
+    ''')
+
+
+def test_a_second_module_with_a_taken_name_is_skipped(tmp_path):
+    (tmp_path / "again.py").write_text(_first_order("dc_motor", "Another motor", "u[0]"))
     reg = Registry.discover([tmp_path], entry_points=False)
     assert reg.plants["dc_motor"].title == "DC motor"
     assert any("already registered" in p.message for p in reg.problems)
@@ -67,24 +73,8 @@ def test_a_module_may_be_a_package_with_helpers_beside_it(tmp_path):
     pkg = tmp_path / "lag"
     pkg.mkdir()
     (pkg / "gains.py").write_text("GAIN = 3.0\n")
-    (pkg / "__init__.py").write_text(textwrap.dedent('''
-        from vcl import Plant, Variable, register_plant
-
-        from .gains import GAIN
-
-        @register_plant
-        class Lag(Plant):
-            name = "lag_pkg"
-            title = "A lag in a package"
-            doc = "x"
-            states = (Variable("x", "x", "", "#000000", "state"),)
-            inputs = (Variable("u", "u", "", "#000000", "mv"),)
-            outputs = (Variable("x", "x", "", "#000000", "pv"),)
-            pairings = {"u": ("x",)}
-
-            def f(self, t, x, u, d, p):
-                return [GAIN * u[0] - x[0]]
-    '''))
+    (pkg / "__init__.py").write_text(_first_order("lag_pkg", "A lag in a package",
+                                                  "GAIN * u[0] - x[0]", "from .gains import GAIN"))
     bad = tmp_path / "bad_pkg"
     bad.mkdir()
     (bad / "helper.py").write_text("X = 1\n")
