@@ -4,6 +4,7 @@ as the run that was never interrupted, and its history is the same, row for row.
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -75,3 +76,16 @@ def test_a_checkpoint_of_other_modules_is_refused_in_plain_words():
         restore(cp.model_copy(update={"plant": "motor_v2"}), blocks, REG)
     with pytest.raises(ValueError, match="does not fit"):
         restore(cp.model_copy(update={"x": [0.0]}), blocks, REG)
+
+
+def test_the_redis_memory_figure_of_docs_deploy():
+    """docs/deploy.md: the DC motor's history takes 6.4 kB a second, 23 MB an hour, in Redis."""
+    sim = Simulation(REG.plant("dc_motor")(), REG.controller("pid")())
+    sim.advance(1000)  # one second
+    [(cols, data)] = sim.history.since(0)
+    raw = encode_block(cols, data)
+    body = len(raw) - raw.index(b"\n") - 1
+    assert body == 6400
+    text = (Path(__file__).parents[1] / "docs" / "deploy.md").read_text(encoding="utf-8")
+    assert f"{len(cols)} recorded columns" in text and "6.4 kB a second" in text
+    assert f"{body * 3600 / 1e6:.0f} MB an hour" in text
