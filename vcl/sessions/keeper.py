@@ -50,16 +50,25 @@ class Keeper:
         every = self.manager.settings.checkpoint_every
         while True:
             await asyncio.sleep(every)
-            try:
-                await self.save_all()
-            except Exception:  # Redis away: the sessions run on, and the next round retries
-                log.warning("checkpoints could not be written to Redis", exc_info=True)
+            await self.save_all()
 
     async def save_all(self) -> None:
-        """One checkpoint of every session (what changed since the last)."""
+        """One checkpoint of every session (what changed since the last).
+
+        A checkpoint Redis refuses (Redis away, or past its ``maxmemory``) is said in the log
+        once a round; the sessions run on, and the next round tries again.
+        """
+        failed: list[str] = []
         for session in list(self.manager.sessions.values()):
-            if not session.closed:
+            if session.closed:
+                continue
+            try:
                 await self.save(session)
+            except Exception as exc:  # noqa: BLE001 - one session's refusal is not the others'
+                failed.append(f"{session.tag}: {exc}")
+        if failed:
+            log.warning("%d checkpoints were not written to Redis (%s)", len(failed),
+                        "; ".join(failed[:3]))
 
     async def save(self, session: Session) -> None:
         sim = session.sim
