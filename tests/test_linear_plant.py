@@ -142,3 +142,20 @@ def test_malformed_toml_is_named_by_file_line_and_key(tmp_path, text, line, key,
 
 def test_plant_class_keeps_the_contract():
     check_plant(plant_class(PRESETS[6], "plant_c_copy"))
+
+
+def test_analysis_takes_a_discrete_plant_as_it_is():
+    """Plant C's poles are its A's eigenvalues in z (0.5, 0.6: stable), not those of A read
+    as a continuous system; closed by the MPC, the loop's poles lie inside the unit circle."""
+    from vcl.analysis import analyse
+
+    sim = Simulation(REG.plant("linear")({"preset": 5}), REG.controller("mpc")({"row": 17}))
+    out = analyse(sim)
+    assert sorted(round(p["re"], 12) for p in out["poles"]) == [0.5, 0.5, 0.6, 0.6]
+    assert out["summary"]["stability"] == "stable"
+    assert any("discrete plant" in n for n in out["notes"])
+    sim.set_mode("auto")
+    sim.advance(3000)
+    out = analyse(sim)
+    assert "error" not in out and out["summary"]["stability"] == "stable"
+    assert all(abs(complex(p["re"], p["im"])) < 1 for p in out["poles"])

@@ -132,3 +132,32 @@ def test_estimator_none_needs_the_state():
     with pytest.raises(ConfigError, match="estimator"):
         Simulation(REG.plant("dc_motor")(), REG.controller("mpc")({"row": 1}))
     Simulation(REG.plant("dc_motor")(), REG.controller("mpc")({"row": 2}))
+
+
+def test_linear_model_closes_the_loop_as_the_law_does():
+    """The controller's linear model closed around plant C (by hand, as matrices) has the
+    poles of the loop found by stepping the law itself (controllers/mpc/replicate.Loop), and
+    no offset to a set-point step (row 17: method II, incremental state, estimator)."""
+    from vcl.controllers.mpc.replicate import CASES, Loop
+
+    plant = REG.plant("linear")({"preset": 5})
+    sim = Simulation(plant, REG.controller("mpc")({"row": 17, "Np": 5, "Nc": 4}))
+    ctrl = sim.controller
+    K = ctrl.linear_model(ctrl.params, 1.0)
+    assert K.dt == 1.0 and (K.ninputs, K.noutputs) == (4, 2)
+    A, B, C = plant.current().A, plant.current().B, plant.current().C
+    Ac, Bc, Cc, Dc = (np.asarray(m) for m in (K.A, K.B, K.C, K.D))
+    Br, By, Dr, Dy = Bc[:, :2], Bc[:, 2:], Dc[:, :2], Dc[:, 2:]
+    # x+ = A x + B u, y = C x, u = Cc xc + Dr r + Dy y, xc+ = Ac xc + Br r + By y.
+    Acl = np.block([[A + B @ Dy @ C, B @ Cc], [By @ C, Ac]])
+    Bcl = np.vstack([B @ Dr, Br])
+    Ccl = np.hstack([C, np.zeros((2, Ac.shape[0]))])
+    dc = Ccl @ np.linalg.lstsq(np.eye(Acl.shape[0]) - Acl, Bcl, rcond=None)[0]
+    assert np.allclose(dc, np.eye(2), atol=1e-8)  # no offset
+    loop = Loop(CASES["plant_c"](), ctrl.law(), B)
+
+    def big(z):  # memory entries that only copy others give poles at 0
+        return np.sort_complex(z[np.abs(z) > 1e-7])
+
+    assert np.allclose(big(np.linalg.eigvals(Acl)), big(np.linalg.eigvals(loop.Acl)),
+                       atol=1e-6)

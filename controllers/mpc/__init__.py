@@ -428,4 +428,48 @@ class MPC(Controller):
         return None if mem is None else (mem.d, mem.p)
 
     def notes(self) -> list[str]:
-        return [*super().notes(), *self._notes]
+        out = [*super().notes(), *self._notes]
+        if self._seen is not None and self._bounded:
+            out.append("The Analysis tab shows the unconstrained law: while a bound is active "
+                       "the real loop differs from it.")
+        return out
+
+    # ------------------------------------------------------------------ analysis
+    def linear_model(self, p, dt):
+        """The unconstrained law as a discrete ``control.StateSpace`` (sample time Ts) from
+        ``[r (CVs); outputs (all)]`` to the MVs, the set points held over the horizon, in
+        deviations from the point the model was made at; None when the law reads a state that
+        the outputs do not give."""
+        import control
+
+        v = self.variant_of(self.params)
+        if v.estimator == "none" and self._x_from_y is None:
+            return None
+        if self._fast is None or self.params is not self._seen:
+            if self._model is None or self._model_stale:
+                plant = self.plant
+                self._model = plant_model(
+                    plant, plant.x0(), plant.u0(), np.zeros(len(plant.disturbances)),
+                    self.sample_time(self.params), self.mv_idx, self.cv_idx)
+                self._model_stale = False
+                self._law_key = None
+            self._refresh()
+        F, law = self._fast, self._law
+        nm, Np = F.nm, law.Np
+        ncv, ny = len(self.cv_idx), len(self.plant.outputs)
+        n = law.model.sizes[0]
+        nw = ncv + ny
+        # v = [m; y_cv; r(k); r(k+1..k+Np); x; 1] = Em m + Ew w with w = [r; outputs].
+        Ew = np.zeros((F.T.shape[1], nw))
+        k = nm
+        Ew[k + np.arange(ncv), ncv + np.asarray(self.cv_idx)] = 1.0
+        k += ncv
+        for _ in range(Np + 1):
+            Ew[k + np.arange(ncv), np.arange(ncv)] = 1.0
+            k += ncv
+        if self._x_from_y is not None:
+            Ew[k + np.arange(n), ncv + np.asarray(self._x_from_y)] = 1.0
+        Km, Kw = F.KT[:, :nm], F.KT @ Ew
+        A = F.N[:, :nm] + F.Nu @ Km
+        B = F.N @ Ew + F.Nu @ Kw
+        return control.ss(A, B, Km, Kw, self.sample_time(self.params))

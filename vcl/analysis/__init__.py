@@ -275,7 +275,7 @@ def _analyse(inp: AnalysisInput) -> dict[str, Any]:
     mvs = [v.name for v in inp.inputs]
     pvs = [v.name for v in inp.outputs]
     mv_idx = [mvs.index(m) for m in inp.mvs]
-    G = control.ss(full.A, full.B[:, mv_idx], full.C, full.D[:, mv_idx])
+    G = control.ss(full.A, full.B[:, mv_idx], full.C, full.D[:, mv_idx], full.dt)
     cv_rows = [pvs.index(c) for c in inp.cvs]
     notes = [inp.point]
 

@@ -224,7 +224,7 @@ class LoopSystem:
         return np.moveaxis(g, -1, 0)
 
     def _Gd(self, omega: np.ndarray) -> np.ndarray:
-        Gd = control.c2d(self.G, self.dt, "zoh")
+        Gd = self.G if self.G.dt else control.c2d(self.G, self.dt, "zoh")  # a discrete plant
         z = np.exp(1j * omega * self.dt)
         return np.asarray(Gd(z, squeeze=False)) * z ** (-self.delay_steps)
 
@@ -475,7 +475,21 @@ def build_loop(
     n = G.ninputs
     pade_order: int | None = None
     delay_steps = 0
-    if dt > 0:
+    if G.dt:
+        # A discrete plant (plants/linear with Ts > 0): its own model, taken a whole number of
+        # its samples at a time when the controller samples slower.
+        ts_p = float(G.dt)
+        if dt > 0 and abs(dt - ts_p) > 1e-12 * max(1.0, dt):
+            m = max(1, int(round(dt / ts_p)))
+            A, B = np.asarray(G.A), np.asarray(G.B)
+            Bm = sum(np.linalg.matrix_power(A, i) for i in range(m)) @ B
+            G = control.ss(np.linalg.matrix_power(A, m), Bm, G.C, G.D, m * ts_p)
+        Grat = G
+        dt = float(G.dt)
+        notes.append(f"discrete plant: its own model at Ts = {dt:g} s (no discretisation)")
+        if K is not None and K.dt == 0:
+            K = control.c2d(K, dt, "tustin")
+    elif dt > 0:
         Grat = control.c2d(G, dt, "zoh")
         notes.append(f"discrete time: the plant is discretised by zero-order hold at the "
                      f"controller's sample time Ts = {dt:g} s")
