@@ -14,7 +14,8 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
 __all__ = [
     "Outbound", "OUTBOUND", "Welcome", "State", "Frame", "History", "Analysis", "Stopped",
-    "ActionProgress", "ActionResult", "Checks", "CheckVerdict", "Notice", "Pong", "Error",
+    "ActionProgress", "ActionResult", "Checks", "CheckVerdict", "BroadcastState", "View",
+    "Notice", "Pong", "Error",
     "Structure", "Overruns",
     "parse_outbound", "BaseModel",
 ]
@@ -80,6 +81,9 @@ class Welcome(_Out):
     catalog: dict[str, Any]
     state: State
     lab: dict[str, Any]  # `vcl.labs.Lab.summary`: title, experiment, what is hidden, checks
+    instructor: bool = False  # the instructor's session: it may broadcast
+    following: str | None = None  # a lecture's join code: this page follows it, read-only
+    forked: bool = False  # a private session forked from the lecture
 
 
 class Frame(_Out):
@@ -165,6 +169,23 @@ class Checks(_Out):
     epoch: int
 
 
+class BroadcastState(_Out):
+    """To the instructor: the broadcast's join code and how many follow it."""
+
+    type: Literal["broadcast"] = "broadcast"
+    on: bool
+    code: str | None
+    followers: int
+    url: str | None
+
+
+class View(_Out):
+    """To a broadcast's followers: the tab the instructor shows."""
+
+    type: Literal["view"] = "view"
+    tab: str
+
+
 class Notice(_Out):
     type: Literal["notice"] = "notice"
     message: str
@@ -186,7 +207,7 @@ class Error(_Out):
 
 Outbound = Annotated[
     Welcome | State | Frame | History | Analysis | Stopped | ActionProgress | ActionResult
-    | Checks | Notice | Pong | Error,
+    | Checks | BroadcastState | View | Notice | Pong | Error,
     Field(discriminator="type"),
 ]
 
@@ -194,7 +215,7 @@ Outbound = Annotated[
 OUTBOUND: dict[str, type[_Out]] = {
     m.model_fields["type"].default: m
     for m in (Welcome, State, Frame, History, Analysis, Stopped, ActionProgress, ActionResult,
-              Checks, Notice, Pong, Error)
+              Checks, BroadcastState, View, Notice, Pong, Error)
 }
 
 _ADAPTER: TypeAdapter[Any] = TypeAdapter(Outbound)

@@ -52,6 +52,10 @@ class Hello(_Msg):
     session: str | None = None
     lab: str | None = Field(default=None, pattern=r"^[a-z0-9][a-z0-9_-]{0,63}$")
     name: str | None = Field(default=None, min_length=1, max_length=64)
+    #: The instructor's token (the link ``vcl serve`` prints): this session may broadcast.
+    instructor: str | None = Field(default=None, min_length=1, max_length=128)
+    #: A lecture's join code: follow the instructor's broadcast session, read-only.
+    follow: str | None = Field(default=None, pattern=r"^[A-Z0-9]{4,8}$")
 
 
 class Run(_Msg):
@@ -154,6 +158,26 @@ class Ping(_Msg):
     type: Literal["ping"]
 
 
+class Broadcast(_Msg):
+    """The instructor's session starts (``on``) or ends its broadcast to the class."""
+
+    type: Literal["broadcast"]
+    on: bool
+
+
+class Fork(_Msg):
+    """A follower takes a private session from the instructor's state of this instant."""
+
+    type: Literal["fork"]
+
+
+class ShowTab(_Msg):
+    """The tab the instructor shows: a broadcast's followers show it too."""
+
+    type: Literal["show_tab"]
+    tab: Literal["info", "plant", "controller", "analysis", "simulation"]
+
+
 class RunAction(_Msg):
     """Run a controller action (a button of the controller's panel, e.g. a tuning rule)."""
 
@@ -179,7 +203,10 @@ Inbound = Annotated[
     | HistoryRequest
     | Analyse
     | Ping
-    | RunAction,
+    | RunAction
+    | Broadcast
+    | Fork
+    | ShowTab,
     Field(discriminator="type"),
 ]
 
@@ -219,7 +246,7 @@ def parse_inbound(raw: str | bytes) -> Any:
 _TAGS = {
     "hello", "run", "stop", "clear", "set_params", "set_plant", "set_controller", "set_mode",
     "set_pairing", "set_structure", "set_bias", "set_signal", "set_setpoint", "set_speed",
-    "history", "analyse", "ping", "action",
+    "history", "analyse", "ping", "action", "broadcast", "fork", "show_tab",
 }
 
 

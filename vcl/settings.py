@@ -109,6 +109,9 @@ class Settings(BaseSettings):
     labs
         A folder of lab files (``vcl serve --labs DIR``): each is served at ``/lab/NAME/`` and
         ``/`` lists them (`vcl.labs.LabStore`). Not together with ``locks``.
+    instructor_token
+        The token of the instructor's link (``/?instructor=TOKEN``), whose page may broadcast
+        to the class; ``vcl serve`` makes one and prints the link when it is not set.
     """
 
     model_config = SettingsConfigDict(env_prefix="VCL_", env_nested_delimiter="__",
@@ -138,6 +141,7 @@ class Settings(BaseSettings):
     log_level: str = "info"
     locks: Locks = Field(default_factory=Locks)
     labs: Path | None = None
+    instructor_token: str | None = Field(None, min_length=8)
 
 
 @lru_cache

@@ -7,6 +7,9 @@
 const LAB = document.body?.dataset.lab || "free";
 const STUDENT = new URLSearchParams(location.search).get("student")?.trim().slice(0, 64) || null;
 const SESSION_KEY = LAB === "free" ? "vcl.session" : `vcl.session.${LAB}`;
+// The instructor's link (/?instructor=TOKEN) and a lecture's follower page (body data-follow).
+const INSTRUCTOR = new URLSearchParams(location.search).get("instructor") || null;
+let FOLLOW = document.body?.dataset.follow || null;
 
 // Close code of a connection whose session was opened in another tab (docs/protocol.md).
 export const REPLACED_CODE = 4000;
@@ -43,9 +46,11 @@ export function connect({ onStatus, onReplaced } = {}) {
     onStatus?.("connecting");
     ws.addEventListener("open", () => {
       retry = 0;
-      const hello = { type: "hello", session: sessionStorage.getItem(SESSION_KEY) };
+      const hello = { type: "hello", session: FOLLOW ? null : sessionStorage.getItem(SESSION_KEY) };
+      if (FOLLOW) hello.follow = FOLLOW; // read-only until Fork
       if (LAB !== "free") hello.lab = LAB;
       if (STUDENT) hello.name = STUDENT;
+      if (INSTRUCTOR) hello.instructor = INSTRUCTOR;
       ws.send(JSON.stringify(hello));
       for (const m of queue) ws.send(m);
       queue = [];
@@ -58,7 +63,12 @@ export function connect({ onStatus, onReplaced } = {}) {
       } catch {
         return;
       }
-      if (msg.type === "welcome" && msg.session) sessionStorage.setItem(SESSION_KEY, msg.session);
+      // A follower's welcome carries the lecture's code, not a session of its own; after Fork
+      // the page has one, and a reconnection resumes it.
+      if (msg.type === "welcome" && msg.session && !msg.following) {
+        sessionStorage.setItem(SESSION_KEY, msg.session);
+        FOLLOW = null;
+      }
       if (msg.type === "notice" && msg.reason === "replaced") stopForGood(msg.message);
       document.dispatchEvent(new CustomEvent("vcl:" + msg.type, { detail: msg }));
     });

@@ -13,6 +13,7 @@ import { showDocs } from "./docs.js";
 import { initDock } from "./dock.js";
 import { byName, loopColumns } from "./util.js";
 import { applyLab, lockSetpointHandles, showCheckSpecs, showChecks } from "./lab.js";
+import { initLecture } from "./lecture.js";
 
 const status = new Status();
 const link = connect({ onStatus: (s) => status.connection(s), onReplaced: showReplaced });
@@ -51,6 +52,7 @@ app.chart = new Chart(document.getElementById("chart"));
 app.animation = new Animation(document.getElementById("animation-root"), (pv, v) => app.setSetpoint(pv, v));
 app.controls = new Controls(app);
 app.sim = new SimulationTab(app);
+initLecture(app);
 const shownDocs = {};
 initDock();
 initTabs(document.querySelector('[role="tablist"]'), (id) => {

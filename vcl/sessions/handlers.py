@@ -18,6 +18,7 @@ from ..controller import ControlStructure
 from ..engine import ConfigError, Simulation
 from ..protocol import dumps
 from ..signals import Signal
+from . import lecture
 
 if TYPE_CHECKING:
     from .session import Session
@@ -77,6 +78,8 @@ async def handle(session: Session, msg: Any) -> None:
             _on_analyse(session, msg)
         case pm.RunAction():
             _on_action(session, msg)
+        case pm.Broadcast() | pm.ShowTab() | pm.Fork():
+            lecture.handle(session, msg)
         case _:
             raise ConfigError("type", f"{msg.type!r} is not accepted at this point")
 

@@ -3,19 +3,23 @@
 from __future__ import annotations
 
 import asyncio
+import hmac
 import itertools
 import logging
 import secrets
 import time
 from typing import Any
 
+from .. import messages as msgs
 from ..engine import Simulation
 from ..labs import Lab, LabStore, free_lab, lab_from_locks
+from ..protocol import dumps
 from ..registry import Registry
 from ..settings import Settings
 from ..workers import Workers
 from .errors import SessionLimit
 from .keeper import Keeper
+from .lecture import Lecture, fork_simulation, new_code
 from .session import Session
 from .store import SessionStore
 
@@ -54,6 +58,9 @@ class SessionManager:
         #: The labs of ``--labs DIR`` (None: only the default lab is served).
         self.labs: LabStore | None = (LabStore(settings.labs, registry)
                                       if settings.labs is not None else None)
+        #: Broadcasts by join code (`vcl.sessions.lecture`), and the instructor link's token.
+        self.lectures: dict[str, Lecture] = {}
+        self.instructor_token: str = settings.instructor_token or secrets.token_urlsafe(18)
 
     def _default(self, kind: str) -> Any:
         table = self.registry.plants if kind == "plant" else self.registry.controllers
@@ -188,12 +195,53 @@ class SessionManager:
         # Every session in use: a slot frees when a tab closes, evict_after later at the earliest.
         return max(1.0, min(waits, default=self.settings.evict_after))
 
+    # -- lectures (issue 10) ---------------------------------------------------------------------
+    def is_instructor(self, token: str | None) -> bool:
+        """Whether ``token`` is the instructor link's (compared in constant time)."""
+        return token is not None and hmac.compare_digest(token.encode(),
+                                                         self.instructor_token.encode())
+
+    def start_lecture(self, session: Session) -> Lecture:
+        """Broadcast ``session`` (an instructor's) under a new join code, or its running one."""
+        if session.lecture is None:
+            session.lecture = Lecture(new_code(self.lectures), session)
+            self.lectures[session.lecture.code] = session.lecture
+            log.info("session %s broadcasts as lecture %s", session.tag, session.lecture.code)
+        return session.lecture
+
+    def end_lecture(self, session: Session) -> None:
+        lecture, session.lecture = session.lecture, None
+        if lecture is None:
+            return
+        self.lectures.pop(lecture.code, None)
+        notice = msgs.Notice(message="the lecture has ended: what you see stays, but it no "
+                             "longer follows the instructor", reason="lecture_ended")
+        lecture.relay(notice, dumps(notice), False)
+        lecture.followers.clear()
+
+    def fork(self, source: Session) -> Session:
+        """A private session from ``source``'s state of this instant (a follower's Fork)."""
+        if len(self.sessions) >= self.settings.max_sessions and not self._evict_one():
+            raise SessionLimit(f"the server holds its maximum of {self.settings.max_sessions} "
+                               f"sessions; try again in {self.retry_after():.0f} s")
+        sid = secrets.token_urlsafe(24)
+        session = Session(sid, fork_simulation(source.sim), self,
+                          tag=f"#{next(self._serial)}", lab=source.lab)
+        session.speed, session.running, session.epoch = source.speed, source.running, source.epoch
+        session.draws, session.seed_from = dict(source.draws), source.seed_from
+        self.sessions[sid] = session
+        session.start()
+        log.info("session %s forked from lecture %s (%d open)", session.tag,
+                 source.lecture.code if source.lecture else "-", len(self.sessions))
+        return session
+
     async def _expire(self, sid: str) -> None:
         self._expiry.pop(sid, None)
         session = self.sessions.get(sid)
         if session is None or session.connected:
             return
         del self.sessions[sid]
+        self.end_lecture(session)
         await session.close()
         if self.keeper is not None:
             await self.keeper.delete(sid)

@@ -24,6 +24,7 @@ from ..model import ParameterError
 from ..protocol import dumps
 from . import handlers
 from .lab_checks import run_checks
+from .lecture import RELAYED, Lecture
 from .pacer import Pacer
 
 if TYPE_CHECKING:
@@ -105,6 +106,9 @@ class Session:
         self.student: str | None = None
         self.draws: dict[str, float] = {}
         self.seed_from = "the session"
+        #: Opened with the instructor's link (it may broadcast), and its broadcast if on.
+        self.instructor = False
+        self.lecture: Lecture | None = None
         self.running = False
         self.speed = self.lab.file.speed.value  # the speed the lab starts at (1: real time)
         self.epoch = 0  # counts Clear and plant swaps: the page restarts its chart on a new one
@@ -157,9 +161,17 @@ class Session:
         return self._send is not None
 
     def send(self, msg: msgs.BaseModel) -> None:
-        """Send an outbound message (a `vcl.messages` model)."""
+        """Send an outbound message (a `vcl.messages` model); a broadcast's followers get
+        what shows the run (`vcl.sessions.lecture.RELAYED`), encoded once."""
+        lecture = self.lecture
+        relay = lecture is not None and getattr(msg, "type", None) in RELAYED
+        if self._send is None and not relay:
+            return
+        text = dumps(msg)
         if self._send is not None:
-            self._send(dumps(msg), False)
+            self._send(text, False)
+        if relay:
+            lecture.relay(msg, text, False)  # type: ignore[union-attr]
 
     def error(self, field: str, message: str, request: str | None = None, **extra: Any) -> None:
         self.send(msgs.Error(field=field, message=message, request=request, **extra))
@@ -264,15 +276,20 @@ class Session:
         self.send_state()
 
     def send_frame(self, rows: np.ndarray) -> None:
-        if self._send is None:
+        lecture = self.lecture if self.lecture is not None and self.lecture.followers else None
+        if self._send is None and lecture is None:
             return
-        if self._queued() > MAX_QUEUED_FRAMES:
+        if self._queued() > MAX_QUEUED_FRAMES and lecture is None:
             return  # the client cannot keep up; the samples stay in the history
         # Unvalidated on the hot path: the fields come from the engine (the tests' client
         # validates every frame it receives).
         msg = msgs.Frame.model_construct(columns=self.sim.history.columns, rows=rows,
                                          t=self.sim.t, running=self.running, epoch=self.epoch)
-        self._send(dumps(msg), True)
+        text = dumps(msg)  # once, for the page and every follower of a broadcast
+        if self._send is not None and self._queued() <= MAX_QUEUED_FRAMES:
+            self._send(text, True)
+        if lecture is not None:
+            lecture.relay(None, text, True)
 
     # ------------------------------------------------------------------ inbound messages
     async def handle(self, msg: Any) -> None:

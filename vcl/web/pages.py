@@ -38,15 +38,17 @@ def _page_context(settings: Settings) -> dict[str, Any]:
     return dict(fn(list(settings.plugins))) if fn is not None else {"experiments": []}
 
 
-def _lab_page(request: Request, catalog: dict[str, Any], settings: Settings, lab: Lab) -> Response:
-    """The lab's page: its hidden tabs are left out of the page (and of its keyboard order)."""
+def _lab_page(request: Request, catalog: dict[str, Any], settings: Settings, lab: Lab,
+              follow: str | None = None) -> Response:
+    """The lab's page: its hidden tabs are left out of the page (and of its keyboard order).
+    ``follow``: a lecture's join code, for the page that follows it."""
     if not (asset_folder("templates") / "index.html").exists():
         return HTMLResponse(_FALLBACK)
     # A lab file's own experiment replaces the built-in ones (a homework shows its task only).
     files = (_page_context(settings) if lab.name == FREE or not lab.html
              else {"experiments": []})
     context = {"catalog": catalog, "lab": lab.summary(), "hidden_tabs": list(lab.file.hide.tabs),
-               **files}
+               "follow": follow, **files}
     return _send(request, "index.html", context)
 
 
@@ -67,6 +69,17 @@ async def index(request: Request, catalog: CatalogDep, settings: SettingsDep,
     entries = await asyncio.get_running_loop().run_in_executor(manager.workers.threads,
                                                                manager.labs.entries)
     return _send(request, "labs.html", {"entries": entries})
+
+
+@router.get("/lecture/{code}/", response_class=HTMLResponse, include_in_schema=False)
+def lecture_page(code: str, request: Request, catalog: CatalogDep, settings: SettingsDep,
+                 manager: ManagerDep) -> Response:
+    """The page that follows a lecture (its join code upper-cased: typed off a projector)."""
+    lecture = manager.lectures.get(code.upper())
+    if lecture is None:
+        raise HTTPException(404, f"there is no lecture {code!r} (it may have ended; check the "
+                            "code on the instructor's screen)")
+    return _lab_page(request, catalog, settings, lecture.session.lab, follow=lecture.code)
 
 
 @router.get("/lab/{name}", include_in_schema=False)

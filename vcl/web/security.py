@@ -95,11 +95,14 @@ def origin_allowed(origin: str | None, host: str | None, allowed: Iterable[str])
 
 
 _SESSION_IN_PATH = re.compile(r"(/sessions/)[^/?#\s]+")
+#: The instructor link's token (``?instructor=TOKEN``) is a bearer token too.
+_INSTRUCTOR_IN_QUERY = re.compile(r"([?&]instructor=)[^&#\s]+")
 
 
 def redact(text: str) -> str:
-    """``text`` with every session id of an API path replaced by an ellipsis."""
-    return _SESSION_IN_PATH.sub(r"\1…", text)
+    """``text`` with every session id of an API path, and the instructor's token, replaced by
+    an ellipsis."""
+    return _INSTRUCTOR_IN_QUERY.sub(r"\1…", _SESSION_IN_PATH.sub(r"\1…", text))
 
 
 class RedactSessions(logging.Filter):

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import errno
 import logging
+import secrets
 import socket
 import sys
 from pathlib import Path
@@ -80,9 +81,18 @@ def serve(settings: object | None = None) -> int:
             print(f"vcl: cannot listen on {s.host}:{s.port}: {exc.strerror}", file=sys.stderr)
         return 1
     port = sock.getsockname()[1]
+    if s.instructor_token is None:  # the instructor's link of this run (VCL_INSTRUCTOR_TOKEN)
+        s = s.model_copy(update={"instructor_token": secrets.token_urlsafe(18)})
     app = create_app(s)
     shown = f"[{s.host}]" if ":" in s.host else s.host
     print(f"VCL is running at http://{shown}:{port}", flush=True)
+    token = s.instructor_token
+    if s.labs is None:
+        print(f"Instructor page (it may broadcast to the class; keep the link to yourself): "
+              f"http://{shown}:{port}/?instructor={token}", flush=True)
+    else:
+        print(f"Instructor token: {token} (open a lab's address with ?instructor={token} to "
+              "broadcast it; keep it to yourself)", flush=True)
     # Frames are a few hundred bytes sent 20 times a second per session: per-message deflate
     # would cost more CPU than it saves on a classroom network, so it is off.
     # The application refuses messages over max_message_bytes with an error reply; the

@@ -27,6 +27,7 @@ from ..protocol import Hello, ProtocolError, parse_inbound
 from ..sessions import HANDLED_ERRORS, Session, SessionLimit, SessionManager, describe_error, dumps
 from ..settings import Settings
 from .deps import CatalogDep, ManagerDep, SettingsDep
+from .lecture import follow
 from .limits import TokenBucket
 from .security import origin_allowed
 
@@ -231,6 +232,8 @@ async def _handshake(conn: Connection, manager: SessionManager, catalog: dict) -
         return None
     if msg is None:
         return None
+    if msg.follow is not None:  # a lecture's follower: read-only until it forks
+        return await follow(conn, manager, catalog, msg.follow)
     lab = await _lab_of(conn, manager, msg)
     if lab is None:
         return None
@@ -252,9 +255,18 @@ async def _handshake(conn: Connection, manager: SessionManager, catalog: dict) -
         if msg.session:
             conn.send(msgs.Notice(message="the previous session has expired; a new one was "
                                   "started"))
+    if manager.is_instructor(msg.instructor):
+        session.instructor = True
+    elif msg.instructor is not None:
+        conn.send(msgs.Error(field="instructor", message="this is not the instructor link of "
+                             "this server (vcl serve prints it): the page opens as a student's",
+                             request="hello"))
     session.attach(conn.put, conn.queued_frames, conn.kick)
     conn.send(msgs.Welcome(session=session.id, resumed=resumed, catalog=catalog,
-                           state=session.state(), lab=session.lab.summary(session.student)))
+                           state=session.state(), lab=session.lab.summary(session.student),
+                           instructor=session.instructor))
+    if session.lecture is not None:  # the instructor's page came back: its broadcast goes on
+        session.send(session.lecture.status())
     if resumed:
         session.send(session.history_message("resume"))
         if session.restored_notice is not None:  # how much of the run its old worker lost
