@@ -13,7 +13,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from vcl import Parameter, Plant, Variable, register_plant
+from vcl import Parameter, Plant, Variable, read_asset, register_plant
 
 DOC = r"""
 ## Continuous stirred-tank reactor (CSTR)
@@ -102,6 +102,8 @@ class CSTR(Plant):
     pairings = {"Tc": ("c", "T"), "F": ("h",)}
     measurable_state = True  # concentration, temperature and level are all measured
     time_scale = 60.0  # minutes: a set-point step of the MPC settles in about 20 min
+    # The reactor's drawing (level, temperature colour, jacket, valve) lives beside it.
+    animation = read_asset(__file__, ".js")
 
     #: The published steady state and the inputs that hold it.
     STEADY = (0.878, 324.5, 0.659)
