@@ -6,7 +6,9 @@
 // r, e) to its latest number; state is the session state (mode, pairing, parameters).
 // ctx gives the plant's declaration and helpers, so the module needs no imports of its own:
 //   ctx.plant, ctx.variables (name -> declaration), ctx.svg(tag, attrs), ctx.fmt(number),
-//   ctx.loops(state) -> [{mv, pv, r, e}], ctx.bindSetpoint(element, options) (see below).
+//   ctx.loops(state) -> [{mv, pv, r, e}], ctx.bindSetpoint(element, options) (see below),
+//   ctx.setParams(target, values): change parameters of the "plant" or the "controller" as the
+//   forms do (a swarm's dragged robot or a malfunction started from the arena).
 
 import { fmt, loopColumns, throttle, variables } from "./util.js";
 import { createGauges } from "./gauges.js";
@@ -94,9 +96,10 @@ async function loadModule(url) {
 }
 
 export class Animation {
-  constructor(root, onSetpoint) {
+  constructor(root, onSetpoint, onParams = () => {}) {
     this.root = root;
     this.onSetpoint = onSetpoint;
+    this.onParams = onParams;
     this.plantName = null;
     this.instance = null;
     this.values = {};
@@ -112,6 +115,7 @@ export class Animation {
       fmt,
       loops: (state) => loopColumns(state?.pairing),
       bindSetpoint: makeBinder(this.onSetpoint),
+      setParams: (target, values) => this.onParams(target, values),
     };
   }
 

@@ -49,7 +49,8 @@ const app = {
 window.VCL = Object.assign(window.VCL ?? {}, { send: link.send, app });
 
 app.chart = new Chart(document.getElementById("chart"));
-app.animation = new Animation(document.getElementById("animation-root"), (pv, v) => app.setSetpoint(pv, v));
+app.animation = new Animation(document.getElementById("animation-root"), (pv, v) => app.setSetpoint(pv, v),
+  (target, values) => app.send({ type: "set_params", target, values }));
 app.controls = new Controls(app);
 app.sim = new SimulationTab(app);
 initLecture(app);
