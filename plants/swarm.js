@@ -1,6 +1,8 @@
 // Swarm arena (seed chapter 5): every robot with its heading and trail, its r and R zones
 // (tinted when another robot is inside), the reference points and the leader's path of the
-// flocking controller, obstacles, and live readouts. Styled inline (no page CSS needed) with
+// flocking controller, obstacles, and live readouts. A robot dragged with the mouse is carried
+// where it is dropped (the plant's malfunction "carried to (fx, fy)"); the form above the arena
+// does the same from the keyboard, and starts the other malfunctions. Styled inline (no page CSS needed) with
 // thick strokes and large text for a projector. Loaded by static/js/animation.js.
 
 const TAU = 2 * Math.PI;
@@ -37,6 +39,55 @@ export default function create(root, ctx) {
   bar.append(trailLabel);
   trailSel.addEventListener("change", () => { trails.clear(); redraw(); });
 
+  // -- malfunction and carrying, from a form (the keyboard equivalent of dragging a robot) --
+  const faultBar = document.createElement("div");
+  faultBar.style.cssText = "display:flex;flex-wrap:wrap;gap:8px 12px;align-items:center;font-size:15px;";
+  wrap.append(faultBar);
+  const field = (label, el) => {
+    const l = document.createElement("label");
+    l.append(`${label} `, el);
+    faultBar.append(l);
+    return el;
+  };
+  const num = (value, min, step) => {
+    const i = document.createElement("input");
+    i.type = "number";
+    i.value = String(value);
+    i.min = String(min);
+    i.step = String(step);
+    i.style.width = "5em";
+    return i;
+  };
+  const faultRobot = field("Robot", num(2, 1, 1));
+  const faultKind = field("does", document.createElement("select"));
+  ["stops", "spins", "drives straight", "is carried to"].forEach((t, k) => faultKind.append(new Option(t, String(k))));
+  const carryX = field("x", num(1, -100, 0.1));
+  const carryY = field("y", num(1, -100, 0.1));
+  const faultFor = field("for (s)", num(3, 0, 0.5));
+  const faultGo = document.createElement("button");
+  faultGo.type = "button";
+  faultGo.textContent = "Start now";
+  faultBar.append(faultGo);
+  const showCarry = () => {
+    const carry = faultKind.value === "3";
+    carryX.parentElement.style.display = carryY.parentElement.style.display = carry ? "" : "none";
+  };
+  faultKind.addEventListener("change", showCarry);
+  showCarry();
+  function malfunction(robot, kind, seconds, x, y) {
+    const t = last.values.t ?? last.state?.t ?? 0;
+    const values = { fault_robot: robot, fault_kind: kind, fault_start: Number(t.toFixed(3)), fault_for: seconds };
+    if (kind === 3) Object.assign(values, { fx: x, fy: y });
+    ctx.setParams?.("plant", values);
+  }
+  faultGo.addEventListener("click", () => {
+    const robot = Math.round(Number(faultRobot.value));
+    if (!(robot >= 1 && robot <= n)) { faultRobot.setCustomValidity(`a robot from 1 to ${n}`); faultRobot.reportValidity(); return; }
+    faultRobot.setCustomValidity("");
+    malfunction(robot, Number(faultKind.value), Math.max(0, Number(faultFor.value) || 0),
+      Number(carryX.value), Number(carryY.value));
+  });
+
   // -- the arena ---------------------------------------------------------------------------
   const PX = 640; // drawing width in user units; the SVG scales to its box
   const el = svg("svg", {
@@ -72,6 +123,13 @@ export default function create(root, ctx) {
     fields[key] = v;
   }
 
+  // setAttribute only when a value changes: a frame of 100 robots then touches what moved.
+  const setA = (node, name, value) => {
+    const key = `_a_${name}`;
+    if (node[key] === value) return;
+    node[key] = value;
+    node.setAttribute(name, value);
+  };
   let n = 0;
   let W = 6;
   let H = 4;
@@ -110,7 +168,8 @@ export default function create(root, ctx) {
       gTrails.append(trail);
       const ref = svg("path", { stroke: color, "stroke-width": 2.5, fill: "none" });
       gRefs.append(ref);
-      const body = svg("g", { class: "robot", "data-robot": i });
+      const body = svg("g", { class: "robot", "data-robot": i, style: "cursor:grab" });
+      body.addEventListener("pointerdown", (ev) => startDrag(ev, i));
       const disc = svg("circle", { r: 8, fill: color, stroke: "#1d2633", "stroke-width": 2 });
       const nose = svg("line", { x1: 0, y1: 0, x2: 16, y2: 0, stroke: "#1d2633", "stroke-width": 3.5, "stroke-linecap": "round" });
       body.append(disc, nose);
@@ -121,6 +180,51 @@ export default function create(root, ctx) {
     }
     el.dataset.robots = String(n);
   }
+
+  // -- dragging a robot: it is carried (a malfunction of kind 3) to where it is dropped ------
+  const ghost = svg("circle", { r: 10, fill: "none", stroke: "#111", "stroke-width": 2.5, "stroke-dasharray": "4 3", style: "display:none;pointer-events:none" });
+  el.append(ghost);
+  let dragging = null;
+  function toArena(clientX, clientY) {
+    const m = el.getScreenCTM();
+    if (!m) return null;
+    const pt = new DOMPoint(clientX, clientY).matrixTransform(m.inverse());
+    return [(pt.x - pad) / s, H - (pt.y - pad) / s];
+  }
+  function startDrag(ev, i) {
+    ev.preventDefault();
+    el.setPointerCapture?.(ev.pointerId);
+    dragging = { i, at: toArena(ev.clientX, ev.clientY) };
+    ghost.style.display = "";
+    moveGhost();
+  }
+  function moveGhost() {
+    if (!dragging?.at) return;
+    ghost.setAttribute("cx", X(dragging.at[0]));
+    ghost.setAttribute("cy", Y(dragging.at[1]));
+  }
+  el.addEventListener("pointermove", (ev) => {
+    if (!dragging) return;
+    dragging.at = toArena(ev.clientX, ev.clientY);
+    moveGhost();
+  });
+  const drop = (ev) => {
+    if (!dragging) return;
+    const { i, at } = dragging;
+    dragging = null;
+    ghost.style.display = "none";
+    if (ev.type === "pointerup" && at) {
+      // Carried for a second at 5 1/s (the plant's default carry rate): within 1 % of the drop.
+      malfunction(i, 3, 1.0, Number(at[0].toFixed(3)), Number(at[1].toFixed(3)));
+      faultRobot.value = String(i);
+      faultKind.value = "3";
+      carryX.value = at[0].toFixed(2);
+      carryY.value = at[1].toFixed(2);
+      showCarry();
+    }
+  };
+  el.addEventListener("pointerup", drop);
+  el.addEventListener("pointercancel", drop);
 
   // -- the flocking controller's reference, recomputed for the drawing ---------------------
   function leader(c, t) {
@@ -191,51 +295,59 @@ export default function create(root, ctx) {
     }
     const fault = Math.round(p.fault_robot ?? 0);
     const faultOn = fault > 0 && t >= p.fault_start && t < p.fault_start + p.fault_for;
+    const zones = showZones.checked;
+    const labels = showLabels.checked && n <= 30;
+    const rR = Math.max(0, R * s).toFixed(1), rr = Math.max(0, r * s).toFixed(1);
     for (let k = 0; k < robots.length; k++) {
       const rb = robots[k];
       const [x, y, th] = pos[k];
       const shown = Number.isFinite(x) && Number.isFinite(y);
-      rb.body.style.display = shown ? "" : "none";
-      rb.label.style.display = shown && showLabels.checked && n <= 30 ? "" : "none";
-      if (!shown) { rb.zoneR.style.display = rb.zoner.style.display = "none"; continue; }
+      setA(rb.body, "display", shown ? "inline" : "none");
+      setA(rb.label, "display", shown && labels ? "inline" : "none");
+      if (!shown) { setA(rb.zoneR, "display", "none"); setA(rb.zoner, "display", "none"); continue; }
       const px = X(x), py = Y(y);
       const a = Number.isFinite(th) ? th : 0;
-      rb.body.setAttribute("transform", `translate(${px.toFixed(1)} ${py.toFixed(1)}) rotate(${(-a * 180 / Math.PI).toFixed(1)})`);
-      rb.disc.setAttribute("r", bodyR.toFixed(1));
-      rb.nose.setAttribute("x2", (bodyR + Math.max(8, bodyR)).toFixed(1));
+      setA(rb.body, "transform", `translate(${px.toFixed(1)} ${py.toFixed(1)}) rotate(${(-a * 180 / Math.PI).toFixed(1)})`);
+      setA(rb.disc, "r", bodyR.toFixed(1));
+      setA(rb.nose, "x2", (bodyR + Math.max(8, bodyR)).toFixed(1));
       const bad = faultOn && rb.i === fault;
-      rb.disc.setAttribute("stroke", bad ? "#d62728" : "#1d2633");
-      rb.disc.setAttribute("stroke-width", bad ? 5 : 2);
-      rb.body.dataset.fault = bad ? "true" : "false";
+      setA(rb.disc, "stroke", bad ? "#d62728" : "#1d2633");
+      setA(rb.disc, "stroke-width", bad ? 5 : 2);
+      setA(rb.body, "data-fault", bad ? "true" : "false");
       const leads = c && c.leader === 1 && rb.i === 1;
-      rb.disc.setAttribute("stroke-dasharray", leads ? "4 2" : "");
-      rb.label.setAttribute("x", (px + bodyR + 3).toFixed(1));
-      rb.label.setAttribute("y", (py - bodyR - 2).toFixed(1));
-      const zones = showZones.checked;
-      rb.zoneR.style.display = rb.zoner.style.display = zones ? "" : "none";
-      if (zones) {
-        for (const [node, rad, lvl] of [[rb.zoneR, R, 1], [rb.zoner, r, 2]]) {
-          node.setAttribute("cx", px.toFixed(1));
-          node.setAttribute("cy", py.toFixed(1));
-          node.setAttribute("r", Math.max(0, rad * s).toFixed(1));
-          const hit = inside[k] >= lvl;
-          node.setAttribute("fill", hit ? (lvl === 2 ? "rgba(214,39,40,0.28)" : "rgba(255,160,0,0.18)") : "none");
-          node.setAttribute("stroke", hit ? (lvl === 2 ? "#d62728" : "#e08a00") : "#9aa6b6");
-        }
-        rb.zoneR.dataset.occupied = String(inside[k] >= 1);
-        rb.zoner.dataset.occupied = String(inside[k] >= 2);
+      setA(rb.disc, "stroke-dasharray", leads ? "4 2" : "none");
+      if (labels) {
+        setA(rb.label, "x", (px + bodyR + 3).toFixed(1));
+        setA(rb.label, "y", (py - bodyR - 2).toFixed(1));
       }
-      // trails, kept for `keep` seconds of simulated time
+      setA(rb.zoneR, "display", zones ? "inline" : "none");
+      setA(rb.zoner, "display", zones ? "inline" : "none");
+      if (zones) {
+        const cx = px.toFixed(1), cy = py.toFixed(1);
+        for (const [node, rad, lvl] of [[rb.zoneR, rR, 1], [rb.zoner, rr, 2]]) {
+          setA(node, "cx", cx);
+          setA(node, "cy", cy);
+          setA(node, "r", rad);
+          const hit = inside[k] >= lvl;
+          setA(node, "fill", hit ? (lvl === 2 ? "rgba(214,39,40,0.28)" : "rgba(255,160,0,0.18)") : "none");
+          setA(node, "stroke", hit ? (lvl === 2 ? "#d62728" : "#e08a00") : "#9aa6b6");
+          setA(node, "data-occupied", String(hit));
+        }
+      }
+      // Trails of `keep` seconds of simulated time, a point every 50 ms: the string is rebuilt
+      // only when a point is added.
       let tr = trails.get(rb.i);
       if (!tr) { tr = []; trails.set(rb.i, tr); }
       if (tr.length && t < tr[tr.length - 1][0]) tr.length = 0; // the run was cleared
       if (keep > 0) {
-        tr.push([t, x, y]);
-        while (tr.length && tr[0][0] < t - keep) tr.shift();
-        rb.trail.setAttribute("points", tr.map(([, tx, ty]) => `${X(tx).toFixed(1)},${Y(ty).toFixed(1)}`).join(" "));
-      } else {
+        if (!tr.length || t - tr[tr.length - 1][0] >= 0.05) {
+          tr.push([t, X(x).toFixed(1) + "," + Y(y).toFixed(1)]);
+          while (tr.length && tr[0][0] < t - keep) tr.shift();
+          setA(rb.trail, "points", tr.map((q) => q[1]).join(" "));
+        }
+      } else if (tr.length) {
         tr.length = 0;
-        rb.trail.setAttribute("points", "");
+        setA(rb.trail, "points", "");
       }
     }
     // obstacles

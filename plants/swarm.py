@@ -33,7 +33,9 @@ controller sees them and may steer around, and $n_{hit}$ counts the robots insid
 
 **Malfunction.** Robot number **fault robot** (0: none) disobeys its inputs from **fault start**
 for **fault for** seconds: it stops, spins at **fault ω**, drives straight on at **fault v**, or is
-carried (as by a hand) to $(f_x, f_y)$ at the rate **carry rate**.
+carried (as by a hand) to $(f_x, f_y)$ at the rate **carry rate**. On the arena, a robot dragged
+with the mouse is carried where it is dropped (for 1 s); the form above the arena does the same
+from the keyboard and starts the other malfunctions now, for a set time.
 
 **Start.** The poses at $t = 0$: Table 5-1 (the leader at (3, 2), robots 2 and 3 at (2, 2) and
 (3.5, 2.5), every heading 0; further robots on a grid), a grid, random (from **seed**) or a ring.
@@ -48,7 +50,8 @@ turn rate commanded ($|v_1|_{max}$, $|v_2|_{max}$), $n_{sat}$ and $n_{hit}$. The
 also an output (a controller may be given set points for it).
 
 **Record.** The poses of every robot and the inputs of the first ten are recorded by default;
-**record** can keep only the first ten robots (a long run of 100 robots) or everything.
+**record** can keep only the first ten robots (a long run of 100 robots; the arena then draws
+those ten) or everything.
 """
 
 #: Robots whose inputs are recorded by default (and whose poses the smallest record keeps).

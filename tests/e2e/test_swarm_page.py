@@ -13,7 +13,7 @@ pytestmark = pytest.mark.e2e
 def _robots(page) -> list[dict]:
     return page.evaluate(
         "() => [...document.querySelectorAll('svg.swarm g.robot')].map(g => ({"
-        " i: +g.dataset.robot, shown: g.style.display !== 'none',"
+        " i: +g.dataset.robot, shown: g.getAttribute('display') !== 'none',"
         " m: g.transform.baseVal.consolidate()?.matrix }))"
         ".map(r => ({i: r.i, shown: r.shown, x: r.m && r.m.e, y: r.m && r.m.f,"
         " a: r.m && Math.atan2(r.m.b, r.m.a)}))")
@@ -63,4 +63,46 @@ def test_the_swarm_is_drawn_and_follows_the_server(lab_page):
     readout = page.get_by_role("status").filter(has_text="closest").inner_text()
     assert "closest" in readout and "formation error" in readout
     assert state(page, "mode") == "auto"
+    assert not [e for e in rec.errors if "favicon" not in e], rec.errors
+
+
+def test_a_malfunction_from_the_form_and_a_dragged_robot(lab_page):
+    page, rec = lab_page
+    page.get_by_role("combobox", name="Plant", exact=True).select_option("swarm")
+    page.wait_for_function("() => window.VCL.app.state.plant === 'swarm'")
+    page.get_by_role("combobox", name="Controller", exact=True).select_option("flocking")
+    page.wait_for_function("() => window.VCL.app.state.controller === 'flocking'"
+                           " && !window.VCL.app.state.preparing", timeout=60000)
+    button(page, "Auto").click()
+    button(page, "Run").click()
+    page.wait_for_function("() => (window.VCL.app.animation.values.t ?? 0) > 0.5",
+                           timeout=120000)
+    # The form: robot 2 stops for 3 s from now.
+    page.get_by_role("spinbutton", name="Robot", exact=True).fill("2")
+    page.get_by_role("combobox", name="does", exact=True).select_option("stops")
+    page.get_by_role("spinbutton", name="for (s)", exact=True).fill("3")
+    button(page, "Start now").click()
+    page.wait_for_function("() => window.VCL.app.state.plant_params.fault_robot === 2")
+    p = state(page, "plant_params")
+    assert p["fault_kind"] == 0 and p["fault_for"] == 3 and p["fault_start"] > 0.5
+    wait_until(lambda: page.evaluate(
+        "() => document.querySelector('svg.swarm g.robot[data-robot=\"2\"]').dataset.fault")
+        == "true", timeout=30, what="robot 2 drawn as malfunctioning")
+    # Dragging robot 3 onto a point of the arena carries it there (stopped first: a robot
+    # moving at 2 m/s leaves the spot the mouse was sent to).
+    button(page, "Stop").click()
+    page.wait_for_function("() => !window.VCL.app.state.running")
+    box = page.locator('svg.swarm g.robot[data-robot="3"]').bounding_box()
+    target = page.evaluate("""() => { const el = document.querySelector('svg.swarm');
+        const m = el.getScreenCTM(); const s = 640 / 6;  // px per metre of the 6 m arena
+        const p = new DOMPoint(14 + 1.0 * s, 14 + (4 - 3.0) * s).matrixTransform(m);
+        return [p.x, p.y]; }""")  # the point (1, 3) m
+    page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+    page.mouse.down()
+    page.mouse.move(*target, steps=5)
+    page.mouse.up()
+    page.wait_for_function("() => window.VCL.app.state.plant_params.fault_robot === 3")
+    p = state(page, "plant_params")
+    assert p["fault_kind"] == 3
+    assert p["fx"] == pytest.approx(1.0, abs=0.02) and p["fy"] == pytest.approx(3.0, abs=0.02)
     assert not [e for e in rec.errors if "favicon" not in e], rec.errors

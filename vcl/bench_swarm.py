@@ -1,0 +1,174 @@
+"""The swarm's speed (issue 9): compile and step figures of the engine, and the arena's frames in
+headless Chromium. ``python -m vcl.bench_swarm [--n 10,50,100] [--browser N] [--json]``.
+
+Engine: for each number of robots, the time to build the flocking law and compile the RK4 step
+(the whole period is one flat CasADi program), the time to warm every chunk shape, and the
+real-time factor of one session at dt = 1 ms (simulated seconds per wall-clock second, after a
+first simulated second), with the default smooth avoidance (every pair) and without avoidance.
+
+Browser: the real page on a real server, the swarm of N robots on a grid in Manual (frames come
+at the server's 20 a second whatever the real-time factor; the arena redraws every robot, zone,
+trail and readout on each, moving or not), every call of the arena's `update` timed in the page
+(``performance.now()``), the frames drawn per second and the main thread's busy time per second
+(Chrome's ``TaskDuration``).
+
+The figures depend on the machine and its load: they are measured, never asserted by a test.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import statistics
+import time
+from dataclasses import asdict, dataclass
+from typing import Any
+
+CHROMIUM = os.environ.get("VCL_CHROMIUM", "/usr/bin/chromium")
+ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
+        "--disable-component-update", "--disable-sync", "--no-first-run"]
+
+
+@dataclass
+class EngineFigure:
+    n: int
+    avoid: int
+    build_s: float
+    warm_s: float
+    realtime: float
+    instructions_per_step: int
+    max_rss_mib: float
+
+
+def engine_figure(n: int, avoid: int, seconds: float = 3.0) -> EngineFigure:
+    from .engine import Simulation
+    from .registry import default_registry
+
+    reg = default_registry()
+    t0 = time.perf_counter()
+    sim = Simulation(reg.plant("swarm")({"N": n}), reg.controller("flocking")({"avoid": avoid}))
+    sim.set_mode("auto")
+    prog = sim.wiring().program
+    t1 = time.perf_counter()
+    sim.prepare()
+    t2 = time.perf_counter()
+    sim.advance(1000)
+    t3 = time.perf_counter()
+    sim.advance(round(seconds * 1000))
+    t4 = time.perf_counter()
+    return EngineFigure(n, avoid, round(t1 - t0, 2), round(t2 - t1, 2),
+                        round(seconds / (t4 - t3), 2), int(prog.step.n_instructions()),
+                        round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024))
+
+
+_TIME_UPDATES = """() => {
+  const a = window.VCL.app.animation;
+  const inst = a.instance;
+  const update = inst.update.bind(inst);
+  window.__updates = [];
+  inst.update = (values, state) => {
+    const t0 = performance.now();
+    update(values, state);
+    window.__updates.push([performance.now() - t0, values.t]);
+  };
+}"""
+
+
+@dataclass
+class ArenaFigure:
+    n: int
+    updates: int
+    frames_per_s: float
+    median_ms: float
+    p90_ms: float
+    main_thread_ms_per_s: float
+    robots_drawn: int
+    tab: str | None = None
+
+
+def arena_figure(n: int, seconds: float = 8.0, tab: str | None = None) -> ArenaFigure:
+    """``tab``: the page's tab shown while measuring (the Simulation tab's live chart shares the
+    main thread with the arena; another tab shows what the arena alone allows)."""
+    from playwright.sync_api import sync_playwright
+
+    from .launch import launch
+
+    with launch() as server, sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
+        try:
+            page = browser.new_page(viewport={"width": 1280, "height": 720})
+            page.goto(server.url + "/")
+            page.wait_for_selector("#animation-root[data-ready=true]", timeout=30000)
+            page.wait_for_function("() => window.VCL && window.VCL.app && window.VCL.app.state")
+            page.evaluate("() => window.VCL.send({type: 'set_plant', name: 'swarm'})")
+            page.wait_for_function("() => window.VCL.app.state.plant === 'swarm'")
+            page.evaluate(f"() => window.VCL.send({{type: 'set_params', target: 'plant', "
+                          f"values: {{N: {n}, start: 1}}}})")
+            page.wait_for_function(f"() => window.VCL.app.state.plant_params.N === {n}"
+                                   " && !window.VCL.app.state.preparing", timeout=900000)
+            page.evaluate("() => window.VCL.send({type: 'run'})")
+            page.wait_for_function("() => (window.VCL.app.animation.values.t ?? 0) > 0.5",
+                                   timeout=120000)
+            if tab:
+                page.get_by_role("tab", name=tab, exact=True).click()
+            page.evaluate(_TIME_UPDATES)
+            cdp = page.context.new_cdp_session(page)
+            cdp.send("Performance.enable")
+
+            def busy() -> float:
+                metrics = cdp.send("Performance.getMetrics")["metrics"]
+                return float(next(m["value"] for m in metrics if m["name"] == "TaskDuration"))
+
+            b0 = busy()
+            time.sleep(seconds)
+            main = (busy() - b0) / seconds * 1000
+            timed = page.evaluate("() => window.__updates")
+            drawn = page.evaluate("() => [...document.querySelectorAll('svg.swarm g.robot')]"
+                                  ".filter(g => g.getAttribute('display') !== 'none').length")
+        finally:
+            browser.close()
+    if not timed:
+        raise RuntimeError("the arena did not update while it was measured")
+    ms = sorted(m for m, _ in timed)
+    frames = len({t for _, t in timed})
+    return ArenaFigure(n, len(ms), round(frames / seconds, 1), round(statistics.median(ms), 2),
+                       round(ms[int(0.9 * len(ms))], 2), round(main), drawn, tab)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m vcl.bench_swarm", description=__doc__)
+    ap.add_argument("--n", default="10,50,100", help="numbers of robots for the engine")
+    ap.add_argument("--avoid", default="2,0", help="avoidance switches (flocking's 'avoid')")
+    ap.add_argument("--browser", type=int, default=0, metavar="N",
+                    help="also time the arena with N robots in headless Chromium")
+    ap.add_argument("--tab", default=None, help="the page's tab shown while the arena is timed")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    out: dict[str, Any] = {"engine": []}
+    for n in (int(k) for k in args.n.split(",") if k):
+        for avoid in (int(a) for a in args.avoid.split(",") if a):
+            fig = engine_figure(n, avoid)
+            out["engine"].append(asdict(fig))
+            if not args.json:
+                print(f"N = {n:3d}, avoid {avoid}: build {fig.build_s:6.1f} s, warm "
+                      f"{fig.warm_s:6.1f} s, {fig.instructions_per_step:7d} instructions/step, "
+                      f"{fig.realtime:6.2f}x real time, max RSS {fig.max_rss_mib:.0f} MiB",
+                      flush=True)
+    if args.browser:
+        fig = arena_figure(args.browser, tab=args.tab)
+        out["arena"] = asdict(fig)
+        if not args.json:
+            tab = fig.tab or "as opened"
+            print(f"arena, {fig.n} robots ({fig.robots_drawn} drawn, tab {tab}): "
+                  f"{fig.frames_per_s} "
+                  f"frames/s drawn, update median {fig.median_ms} ms, p90 {fig.p90_ms} ms, "
+                  f"main thread busy {fig.main_thread_ms_per_s:.0f} ms/s")
+    if args.json:
+        print(json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
