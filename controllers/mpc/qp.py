@@ -161,7 +161,9 @@ class QP:
     def solve(self, theta: np.ndarray, u1: np.ndarray, b: Bounds,
               packed: np.ndarray | None = None) -> Solution:
         nU, nv = self._nU, self._nv
-        out = self._fn(theta, u1, self.pack(b) if packed is None else packed).full().ravel()
+        # Function.call skips __call__'s argument handling (keywords, single-output unpacking).
+        out = self._fn.call([theta, u1, self.pack(b) if packed is None else packed])[0]
+        out = out.full().ravel()
         U = out[:nU]
         if out[nv + 1] > 0:  # no first move meets the input bounds and the rate limits
             return Solution(np.tile(u1, self.Nc), False, self.infeasible(u1, b))
