@@ -127,6 +127,9 @@ export class Chart {
     this.auto = {}; // pane key -> [lo, hi] in force when automatic (shown as placeholders)
     this.cursor = null; // time of the pinned cursor line, or null
     this.hoverT = null;
+    this.hovering = false; // the pointer is on the chart: plotly draws (its hover needs its data)
+    this.frame = null; // what plotly drew last (layout, width, traces); see draw()
+    this.lines = null; // the line path of each trace plotly drew
     this.dirty = false;
     this.ready = false;
     this.lastT = 0;
@@ -361,7 +364,7 @@ export class Chart {
       hoversubplots: "axis",
       dragmode: false,
       xaxis: {
-        title: { text: "t (s)" }, range: [x0, x1], anchor: stacked[stacked.length - 1].axis, gridcolor: "#e8edf3",
+        title: { text: "t (s)" }, type: "linear", range: [x0, x1], anchor: stacked[stacked.length - 1].axis, gridcolor: "#e8edf3",
         fixedrange: true, showspikes: true, spikemode: "across", spikesnap: "cursor", spikethickness: 1,
         spikecolor: "#44536a", spikedash: "solid", hoverformat: ".3f",
         unifiedhovertitle: { text: "t = %{x:.3f} s" },
@@ -382,7 +385,7 @@ export class Chart {
       const name = p.axis === "y" ? "yaxis" : `yaxis${p.axis.slice(1)}`;
       const ax = {
         title: { text: p.title, font: { size: 13 } }, zeroline: true, zerolinecolor: "#c9d1dc",
-        gridcolor: "#e8edf3", automargin: true, fixedrange: true, range: this.yRange(p.key), autorange: false,
+        type: "linear", gridcolor: "#e8edf3", automargin: true, fixedrange: true, range: this.yRange(p.key), autorange: false,
       };
       if (p.overlay) Object.assign(ax, { overlaying: p.overlay, side: "right", showgrid: false, zerolinecolor: "#9aa6b2", tickmode: "auto", nticks: 6 });
       else ax.domain = domains[p.axis];
@@ -403,24 +406,85 @@ export class Chart {
     const config = { displaylogo: false, responsive: true, displayModeBar: false };
     const traces = this.traces();
     const layout = this.layout(traces);
-    // With the same traces and axes as the last redraw, a (zero-length) transition makes
-    // Plotly.react update the traces and ranges in place instead of redrawing the whole figure
-    // (a third of the cost); a new trace or axis needs the whole redraw.
-    const structure = JSON.stringify([traces.map((t) => [t.meta, t.yaxis, t.name]), layout.height, layout.shapes.length]);
-    if (structure === this.structure) layout.transition = { duration: 0 };
-    this.structure = structure;
     const prepared = performance.now();
-    window.Plotly.react(this.root, traces, layout, config);
+    // Most redraws only move the lines: the window stands still between its steps and the
+    // y ranges are rounded, so the traces, axes, legend and cursor are those plotly drew last.
+    // Each Plotly.react costs 7-15 ms whatever changed (it recomputes every default of five
+    // axes and seven traces), so such a redraw writes the lines' paths itself from plotly's
+    // own axis scales. Anything else (a window step, a new range, trace or size), and every
+    // redraw while the pointer is on the chart (plotly's hover reads its own copy of the
+    // data), goes through plotly.
+    const frame = JSON.stringify([{ ...layout, datarevision: 0 }, this.root.clientWidth,
+      traces.map((t) => [t.meta, t.yaxis, t.name])]);
+    const same = frame === this.frame && !this.hovering;
+    if (same && this.root._transitioning) {
+      // plotly's last (zero-length) transition has not ended yet (it ends on an animation
+      // frame, late on a busy machine): its paths and scales disagree until then. Wait for it;
+      // going through plotly instead would start another transition, and so on.
+      this.dirty = true;
+      return;
+    }
+    const fast = same && this.moveLines(traces);
+    if (!fast) {
+      // With the same traces and axes as the last redraw, a (zero-length) transition makes
+      // Plotly.react update the traces and ranges in place instead of redrawing the whole
+      // figure (15-25 ms instead of 50-120 ms); a new trace or axis needs the whole redraw.
+      const structure = JSON.stringify([traces.map((t) => [t.meta, t.yaxis, t.name]), layout.height, layout.shapes.length]);
+      if (structure === this.structure) layout.transition = { duration: 0 };
+      this.structure = structure;
+      window.Plotly.react(this.root, traces, layout, config);
+      this.frame = frame;
+      this.lines = this.findLines(traces.length);
+    }
     const done = performance.now();
     this.stats = { last: done - started, prepare: prepared - started, plotly: done - prepared,
-      points: traces.reduce((n, tr) => n + tr.x.length, 0) };
+      fast, points: traces.reduce((n, tr) => n + tr.x.length, 0) };
     if (!this.ready) this.hook();
     this.ready = true;
     this.onDraw?.();
   }
 
+  /** The SVG path of each trace's line as plotly drew it, by trace index (null: not found). */
+  findLines(n) {
+    const lines = new Array(n).fill(null);
+    for (const g of this.root.querySelectorAll(".scatterlayer .trace")) {
+      const i = g.__data__?.[0]?.trace?.index;
+      if (Number.isInteger(i) && i < n) lines[i] = g.querySelector("path.js-line");
+    }
+    return lines;
+  }
+
+  /**
+   * Redraw the lines without plotly: each path's `d` from plotly's scales of its axes
+   * (`l2p`, pixels from the plot's corner, as plotly's own paths are), and the traces'
+   * arrays in the figure's data (the downloads and the tests read them). False when anything
+   * needed is missing; the caller then goes through plotly.
+   */
+  moveLines(traces) {
+    const gd = this.root;
+    const full = gd._fullLayout;
+    const xa = full?.xaxis;
+    if (!xa?.l2p || !this.lines || this.lines.length !== traces.length || gd.data?.length !== traces.length) return false;
+    const paths = [];
+    for (let i = 0; i < traces.length; i++) {
+      const tr = traces[i];
+      const ya = full[tr.yaxis === "y" ? "yaxis" : `yaxis${tr.yaxis.slice(1)}`];
+      const line = this.lines[i];
+      if (!ya?.l2p || !line?.isConnected || gd.data[i].meta !== tr.meta) return false;
+      paths.push(linePath(tr.x, tr.y, xa, ya));
+    }
+    for (let i = 0; i < traces.length; i++) {
+      this.lines[i].setAttribute("d", paths[i]);
+      gd.data[i].x = traces[i].x;
+      gd.data[i].y = traces[i].y;
+    }
+    return true;
+  }
+
   /** Plotly's hover and click events drive the readout and the pinned cursor. */
   hook() {
+    this.root.addEventListener("pointerenter", () => { this.hovering = true; });
+    this.root.addEventListener("pointerleave", () => { this.hovering = false; });
     if (!this.root.on) return;
     this.root.on("plotly_hover", (ev) => {
       const x = ev?.points?.[0]?.x;
@@ -485,6 +549,22 @@ export class Chart {
     });
     return true;
   }
+}
+
+/** An SVG path through (x, y) in the pixels of axes `xa`, `ya`; a null y breaks the line. */
+export function linePath(x, y, xa, ya) {
+  let d = "";
+  let pen = false;
+  for (let i = 0; i < x.length; i++) {
+    const v = y[i];
+    if (v === null || v === undefined || !Number.isFinite(v)) {
+      pen = false;
+      continue;
+    }
+    d += `${pen ? "L" : "M"}${xa.l2p(x[i]).toFixed(2)},${ya.l2p(v).toFixed(2)}`;
+    pen = true;
+  }
+  return d || "M0,0";
 }
 
 function labelOf(v, name) {

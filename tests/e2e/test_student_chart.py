@@ -222,3 +222,52 @@ def test_redraw_benchmark_at_20000_rows(lab_page, record_property):
     # thinned to the pixel width: about two points per pixel column and trace at most
     assert drawn["points"] <= 2.5 * drawn["width"] * drawn["traces"], drawn
     assert not rec.errors, rec.errors
+
+
+_POINTS = r"""() => [...document.querySelectorAll('#chart .scatterlayer .trace path.js-line')]
+  .map(p => (p.getAttribute('d').match(/-?[\d.]+,-?[\d.]+/g) || [])
+    .map(s => s.split(',').map(Number)))"""
+
+
+def test_redraws_between_window_steps_move_the_lines_without_plotly(lab_page):
+    """Between the window's steps a redraw only moves the lines: it writes their paths
+    without Plotly.react (7-15 ms a call), and they are the paths plotly itself draws."""
+    page, rec = lab_page
+    button(page, "Auto").click()
+    page.evaluate("""() => {
+      window.VCL.send({type: "set_signal", target: "setpoint:omega", signal: {kind: "square",
+                       amplitude: 1, offset: 0, period: 4, duty: 0.5, start: 0}});
+      const c = window.VCL.app.chart;
+      const react = window.Plotly.react;
+      window.Plotly.react = (...args) => { window.__reacts++; return react(...args); };
+      const draw = c.draw.bind(c);
+      c.draw = () => { window.__draws++; draw(); };
+    }""")
+    run_for(page, 12.0, speed="10")  # past the first transient: the y ranges stand still
+    page.evaluate("() => window.VCL.send({type: 'set_speed', factor: 1})")
+    page.wait_for_function("() => window.VCL.app.state.speed === 1")
+    page.evaluate("() => { window.__reacts = 0; window.__draws = 0; }")
+    run_for(page, 3.0)
+    draws, reacts = page.evaluate("() => [window.__draws, window.__reacts]")
+    assert draws >= 5, draws
+    # a 10 s window steps every 2 s: a few plotly redraws (steps, a new y range), not one a draw
+    assert reacts <= draws / 3, (draws, reacts)
+
+    # Stopped: a redraw that moves the lines, then one through plotly; the same vertices.
+    button(page, "Stop").click()
+    page.wait_for_function("() => !window.VCL.app.state.running")
+    page.evaluate("() => { const c = window.VCL.app.chart; c.draw(); c.draw(); }")
+    assert page.evaluate("() => window.VCL.app.chart.stats.fast") is True
+    ours = page.evaluate(_POINTS)
+    page.evaluate("() => { const c = window.VCL.app.chart; c.frame = null; c.draw(); }")
+    page.wait_for_function("() => !document.getElementById('chart')._transitioning")
+    theirs = page.evaluate(_POINTS)
+    assert len(ours) == len(theirs) >= 3
+    for mine, plotly in zip(ours, theirs, strict=True):
+        assert mine[0] == pytest.approx(plotly[0], abs=0.02)
+        assert mine[-1] == pytest.approx(plotly[-1], abs=0.02)
+        # plotly drops collinear vertices; each of its vertices is one of ours
+        have = {(round(x, 1), round(y, 1)) for x, y in mine}
+        missing = [v for v in plotly if (round(v[0], 1), round(v[1], 1)) not in have]
+        assert len(missing) <= 0.02 * len(plotly), missing[:5]
+    assert not rec.errors, rec.errors

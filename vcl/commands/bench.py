@@ -47,6 +47,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="seconds each abuse scenario is measured (default 10)")
     m.add_argument("--abuse-scenarios", metavar="NAME,...", default=None,
                    help="only these of flood, slow_reader, churn, fast (default: all)")
+    m.add_argument("--redraw", action="store_true",
+                   help="the live chart's redraw time with a full 20 000-row buffer, in "
+                   "headless Chromium (needs playwright: pip install 'vcl[test]')")
+    m.add_argument("--redraw-runs", type=_positive(int), default=5, metavar="N",
+                   help="fresh pages the redraw is measured on (default 5)")
     m.add_argument("--churn-connections", type=_positive(int), default=None, metavar="N",
                    help="connections the churn scenario opens and closes (default 1000)")
     m.add_argument("--mpc", action="store_true",
@@ -90,6 +95,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.mpc:
         return _mpc(args, progress)
+    if args.redraw:
+        return _redraw(args, progress)
     if args.soak or args.abuse:
         return _modes(args, cfg, progress)
     rep = run_all(cfg, server=not args.no_server, progress=progress)
@@ -107,6 +114,21 @@ def _mpc(args: argparse.Namespace, progress: Callable[[str], None]) -> int:
                     progress=progress)
     out = {"mpc": res.as_dict(), "machine": {"cpus": os.cpu_count()}}
     print(json.dumps(out, indent=2) if args.json else format_mpc(res))
+    return 0
+
+
+def _redraw(args: argparse.Namespace, progress: Callable[[str], None]) -> int:
+    from ._common import CommandError
+
+    try:
+        from ..bench_redraw import format_redraw, redraw
+
+        res = redraw(runs=args.redraw_runs, progress=progress)
+    except ImportError as exc:
+        raise CommandError(f"--redraw needs playwright ({exc}): pip install 'vcl[test]'"
+                           ) from None
+    out = {"redraw": res.as_dict(), "machine": {"cpus": os.cpu_count()}}
+    print(json.dumps(out, indent=2) if args.json else format_redraw(res))
     return 0
 
 
