@@ -93,6 +93,9 @@ class BenchConfig:
         of quiet between scenarios.
     churn_connections
         Connections the churn abuser opens and closes.
+    workers
+        Worker processes of the server (``vcl serve --workers N``, behind HAProxy) for the
+        ladder and the figures measured with it; 1: the single process.
     """
 
     repeats: int = 7
@@ -108,6 +111,7 @@ class BenchConfig:
     soak_minutes: float = 10.0
     soak_warmup: float = 20.0
     soak_sample: float = 5.0
+    workers: int = 1
     abuse_victims: int = 50
     abuse_window: float = 10.0
     abuse_prefill: float = 8.0
@@ -193,7 +197,11 @@ class Server:
     pid: int
 
     def cpu(self) -> float | None:
-        return process_cpu_seconds(self.pid)
+        """CPU seconds of the server: with ``--workers``, of its workers and HAProxy too."""
+        own = process_cpu_seconds(self.pid)
+        if own is None:
+            return None
+        return own + sum(process_cpu_seconds(p) or 0.0 for p in descendants(self.pid))
 
     def rss(self) -> int | None:
         return process_rss(self.pid)
@@ -201,13 +209,14 @@ class Server:
 
 @contextlib.contextmanager
 def running_server(extra_env: dict[str, str] | None = None,
-                   timeout: float = 30.0) -> Iterator[Server]:
+                   timeout: float = 30.0, workers: int = 1) -> Iterator[Server]:
     """Start ``vcl serve`` on a free loopback port in a subprocess (`vcl.launch`, the tests'
-    launcher too); yield it."""
+    launcher too), with ``workers`` worker processes behind HAProxy; yield it."""
     # No grace period and no session cap: each ladder point starts from an empty server.
     env = {"VCL_GRACE_PERIOD": "0", "VCL_MAX_SESSIONS": "100000", "VCL_LOG_LEVEL": "warning",
            "VCL_RATE": "1000", "VCL_BURST": "1000", **(extra_env or {})}
-    with launch(env=env, timeout=timeout) as server:
+    with launch(env=env, timeout=max(timeout, 180.0 * (workers > 1)),
+                workers=workers) as server:
         yield Server(server.ws_url, server.proc.pid)
 
 
@@ -1273,7 +1282,7 @@ def run_all(cfg: BenchConfig, server: bool = True,
     progress(f"  {rep.step.engine_us:.2f} us per step")
     if server:
         try:
-            with running_server() as server:
+            with running_server(workers=cfg.workers) as server:
                 def said(p: LadderPoint) -> None:
                     progress(f"  {p.clients:4d} clients: median {p.median:.3f}, "
                              f"p10 {p.p10:.3f} of real time")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import os
 import re
+import socket
 import subprocess
 import sys
 import tempfile
@@ -52,9 +53,18 @@ def launch(
     env: Mapping[str, str] | None = None,
     timeout: float = 60.0,
     cwd: Path | str | None = None,
+    workers: int = 1,
 ) -> Iterator[Launched]:
-    """Run ``python -m vcl.web.server`` on a free loopback port until the block ends."""
-    cmd = [sys.executable, "-m", "vcl.web.server", "--host", "127.0.0.1", "--port", "0"]
+    """Run ``python -m vcl.web.server`` on a free loopback port until the block ends; with
+    ``workers`` > 1, ``vcl serve --workers N`` (HAProxy in front, on a port chosen here)."""
+    if workers > 1:
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            port = s.getsockname()[1]
+        cmd = [sys.executable, "-m", "vcl.cli", "serve", "--workers", str(workers),
+               "--host", "127.0.0.1", "--port", str(port)]
+    else:
+        cmd = [sys.executable, "-m", "vcl.web.server", "--host", "127.0.0.1", "--port", "0"]
     for folder in plugins:
         cmd += ["--plugins", str(folder)]
     cmd += list(args)

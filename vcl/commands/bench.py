@@ -27,6 +27,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="skip the benchmarks that start a server")
     p.add_argument("--ladder", metavar="N,N,...", default=None,
                    help="numbers of concurrent clients to try (default 25,50,100,150,...)")
+    p.add_argument("--workers", type=_positive(int), default=1, metavar="N",
+                   help="measure `vcl serve --workers N` (HAProxy in front of N processes) "
+                   "instead of one process; needs haproxy")
     m = p.add_argument_group(
         "memory and fair shares",
         "Either mode runs on its own (not with the figures above), on a new server.")
@@ -89,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
         if not ladder or min(ladder) < 1:
             raise CommandError("--ladder: numbers of clients must be at least 1")
         cfg = replace(cfg, ladder=ladder)
+    cfg = replace(cfg, workers=args.workers)
 
     def progress(text: str) -> None:
         print(text, file=sys.stderr, flush=True)
