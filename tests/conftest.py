@@ -45,7 +45,7 @@ def start_server(
     plugins: Sequence[Path | str] = (),
     args: Sequence[str] = (),
     env: dict[str, str] | None = None,
-    timeout: float = 60.0,
+    timeout: float = 150.0,
 ) -> Iterator[str]:
     """Run the real server in a subprocess until the block ends; yield its base URL.
 

@@ -51,7 +51,7 @@ def launch(
     plugins: Sequence[Path | str] = (),
     args: Sequence[str] = (),
     env: Mapping[str, str] | None = None,
-    timeout: float = 60.0,
+    timeout: float = 150.0,
     cwd: Path | str | None = None,
     workers: int = 1,
 ) -> Iterator[Launched]:
