@@ -159,3 +159,16 @@ def test_analysis_takes_a_discrete_plant_as_it_is():
     out = analyse(sim)
     assert "error" not in out and out["summary"]["stability"] == "stable"
     assert all(abs(complex(p["re"], p["im"])) < 1 for p in out["poles"])
+
+
+def test_plant_tab_shows_matrices_and_poles(tmp_path):
+    from vcl.docs_render import render_markdown
+
+    (tmp_path / "example.toml").write_text(GOOD)
+    reg = Registry()
+    load_toml_folder(reg, tmp_path)
+    doc = reg.plant("example").doc
+    assert "Poles (eigenvalues of $A$, in $z$): 0.9, 0.8." in doc
+    assert "<math" in render_markdown(doc)
+    assert "Rawlings plant C" in REG.plant("linear").doc and "0.5, 0.6, 0.5, 0.6" in \
+        REG.plant("linear").doc

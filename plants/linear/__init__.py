@@ -169,10 +169,31 @@ class Linear(Plant):
 register_plant(Linear)
 
 
+def _tex(m: np.ndarray) -> str:
+    rows = [" & ".join(f"{v:.4g}" for v in row) for row in np.atleast_2d(m)]
+    return r"\begin{pmatrix}" + r" \\ ".join(rows) + r"\end{pmatrix}"
+
+
+def matrices_doc(spec: LinearSpec) -> str:
+    """The model's matrices and poles as Markdown with TeX (the Plant tab)."""
+    kind = (f"discrete, $T_s = {spec.Ts:g}$" if spec.Ts > 0 else "continuous")
+    parts = [f"$$A = {_tex(spec.A)}, \\quad B = {_tex(spec.B)}, \\quad C = {_tex(spec.C)}$$"]
+    if np.any(spec.D):
+        parts.append(f"$$D = {_tex(spec.D)}$$")
+    if spec.Bd.size:
+        parts.append(f"$$B_d = {_tex(spec.Bd)}$$")
+    poles = ", ".join(f"{z.real:.4g}" + (f" {'+' if z.imag > 0 else '-'} {abs(z.imag):.4g}j"
+                                          if abs(z.imag) > 1e-12 else "")
+                      for z in np.linalg.eigvals(spec.A))
+    var = "z" if spec.Ts > 0 else "s"
+    return (f"### The model ({kind})\n\n" + "\n\n".join(parts)
+            + f"\n\nPoles (eigenvalues of $A$, in ${var}$): {poles}.\n")
+
+
 def plant_class(spec: LinearSpec, name: str, origin: str = "") -> type[Linear]:
     """A plant class of its own for ``spec`` (an instructor's TOML file)."""
-    doc = (f"## {spec.title}\n\nA linear plant from `{origin or name}`.\n\n" + DOC.split(
-        "**preset**")[0])
+    doc = (f"## {spec.title}\n\nA linear plant from `{origin or name}`.\n\n"
+           + matrices_doc(spec) + "\n" + DOC.split("**preset**")[0])
     return type(f"Linear_{name}", (Linear,), {
         "name": name, "title": spec.title, "summary": f"Linear plant from {origin or name}.",
         "doc": doc, "spec": spec,
@@ -200,3 +221,22 @@ def load_toml_folder(registry, folder) -> None:
             registry.problems.append(LoadProblem(str(path), str(exc)))
             continue
         registry.add(plant_class(spec, plant_name(path), str(path)), str(path))
+
+
+def _presets_doc() -> str:
+    out = ["", "### The presets' models", ""]
+    for i, c in enumerate(CASES, 1):
+        spec = PRESETS[c]
+        out.append(f"**{i}: {spec.title}** ({spec.source}).")
+        out.append("")
+        if spec.A.shape[0] <= 4:
+            out.append(matrices_doc(spec).split("\n", 2)[2])
+        else:
+            out.append(f"{spec.A.shape[0]} states, {spec.B.shape[1]} inputs, "
+                       f"{spec.C.shape[0]} outputs (the Analysis tab shows its poles).")
+        out.extend(f"{n}" for n in spec.notes)
+        out.append("")
+    return "\n".join(out)
+
+
+Linear.doc = DOC + _presets_doc()
