@@ -15,6 +15,7 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 __all__ = [
     "Outbound", "OUTBOUND", "Welcome", "State", "Frame", "History", "Analysis", "Stopped",
     "ActionProgress", "ActionResult", "Checks", "CheckVerdict", "BroadcastState", "View",
+    "ClassOverview", "SessionRow", "Watching",
     "Notice", "Pong", "Error",
     "Structure", "Overruns",
     "parse_outbound", "BaseModel",
@@ -186,6 +187,37 @@ class View(_Out):
     tab: str
 
 
+class SessionRow(_Out):
+    """One session of the class overview (no session id: ``ref`` is its serial number)."""
+
+    ref: str
+    student: str | None
+    mode: Literal["manual", "auto"]
+    t: float
+    running: bool
+    connected: bool
+    checks_met: int | None
+    checks_total: int
+    presented: bool
+
+
+class ClassOverview(_Out):
+    """To the instructor: the sessions of its lab (the class overview)."""
+
+    type: Literal["overview"] = "overview"
+    lab: str
+    sessions: list[SessionRow]
+
+
+class Watching(_Out):
+    """To the instructor: a student's session is followed at ``url`` (read-only)."""
+
+    type: Literal["watching"] = "watching"
+    ref: str
+    code: str
+    url: str
+
+
 class Notice(_Out):
     type: Literal["notice"] = "notice"
     message: str
@@ -207,7 +239,7 @@ class Error(_Out):
 
 Outbound = Annotated[
     Welcome | State | Frame | History | Analysis | Stopped | ActionProgress | ActionResult
-    | Checks | BroadcastState | View | Notice | Pong | Error,
+    | Checks | BroadcastState | View | ClassOverview | Watching | Notice | Pong | Error,
     Field(discriminator="type"),
 ]
 
@@ -215,7 +247,7 @@ Outbound = Annotated[
 OUTBOUND: dict[str, type[_Out]] = {
     m.model_fields["type"].default: m
     for m in (Welcome, State, Frame, History, Analysis, Stopped, ActionProgress, ActionResult,
-              Checks, BroadcastState, View, Notice, Pong, Error)
+              Checks, BroadcastState, View, ClassOverview, Watching, Notice, Pong, Error)
 }
 
 _ADAPTER: TypeAdapter[Any] = TypeAdapter(Outbound)

@@ -178,6 +178,26 @@ class ShowTab(_Msg):
     tab: Literal["info", "plant", "controller", "analysis", "simulation"]
 
 
+class Overview(_Msg):
+    """The instructor's page asks for the class overview: the sessions of its lab."""
+
+    type: Literal["overview"]
+
+
+class Watch(_Msg):
+    """The instructor opens a student's session read-only (``ref`` from the overview)."""
+
+    type: Literal["watch"]
+    ref: str = Field(pattern=r"^[0-9]{1,9}$")
+
+
+class Present(_Msg):
+    """The instructor's broadcast shows a student's session (``ref``), or its own (null)."""
+
+    type: Literal["present"]
+    ref: str | None = Field(default=None, pattern=r"^[0-9]{1,9}$")
+
+
 class RunAction(_Msg):
     """Run a controller action (a button of the controller's panel, e.g. a tuning rule)."""
 
@@ -206,7 +226,10 @@ Inbound = Annotated[
     | RunAction
     | Broadcast
     | Fork
-    | ShowTab,
+    | ShowTab
+    | Overview
+    | Watch
+    | Present,
     Field(discriminator="type"),
 ]
 
@@ -247,6 +270,7 @@ _TAGS = {
     "hello", "run", "stop", "clear", "set_params", "set_plant", "set_controller", "set_mode",
     "set_pairing", "set_structure", "set_bias", "set_signal", "set_setpoint", "set_speed",
     "history", "analyse", "ping", "action", "broadcast", "fork", "show_tab",
+    "overview", "watch", "present",
 }
 
 

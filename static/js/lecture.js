@@ -1,7 +1,10 @@
 // Lecture broadcast (issue 10): the instructor's page broadcasts its session; a follower's page
 // (/lecture/CODE/) shows it live and read-only until Fork gives it a session of its own.
 
+import { el } from "./util.js";
+
 const $ = (id) => document.getElementById(id);
+const OVERVIEW_MS = 3000;
 
 /** The parts of the page a follower cannot use: they would act on the instructor's run. */
 const READ_ONLY = ["interaction-panel", "generator", "y-limits"];
@@ -33,9 +36,16 @@ export function initLecture(app) {
   tablist?.addEventListener("click", tellTab);
   tablist?.addEventListener("keyup", tellTab);
 
+  let overviewTimer = null;
   document.addEventListener("vcl:welcome", (ev) => {
     const msg = ev.detail;
     $("broadcast-panel").hidden = !msg.instructor;
+    clearInterval(overviewTimer);
+    if (msg.instructor) {
+      // The class overview, refreshed while the instructor's page is open.
+      app.send({ type: "overview" });
+      overviewTimer = setInterval(() => !document.hidden && app.send({ type: "overview" }), OVERVIEW_MS);
+    }
     const following = !!msg.following;
     $("follow-banner").hidden = !following;
     if (following) document.body.dataset.following = msg.following;
@@ -61,6 +71,11 @@ export function initLecture(app) {
     $("broadcast-status").dataset.code = msg.code ?? "";
     if (msg.on) tellTab();
   });
+  document.addEventListener("vcl:overview", (ev) => showOverview(app, ev.detail, broadcasting));
+  document.addEventListener("vcl:watching", (ev) => {
+    // A student's session, read-only, in a tab of its own.
+    window.open(ev.detail.url, `vcl-watch-${ev.detail.ref}`);
+  });
   document.addEventListener("vcl:view", (ev) => {
     if (!document.body.dataset.following) return;
     const tab = $(`tab-${ev.detail.tab}`);
@@ -72,4 +87,24 @@ export function initLecture(app) {
       $("fork-button").disabled = true;
     }
   });
+}
+
+/** The class overview (an "overview" message): each session, with Watch and Show to the class. */
+function showOverview(app, msg, broadcasting) {
+  if (!$("class-list")) return;
+  const rows = msg.sessions ?? [];
+  $("class-empty").hidden = rows.length > 0;
+  $("class-list").replaceChildren(...rows.map((r) => {
+    const who = r.student || `Anonymous #${r.ref}`;
+    const checks = r.checks_total ? ` · ${r.checks_met ?? 0}/${r.checks_total} checks met` : "";
+    const text = `${who} · ${r.mode === "auto" ? "Auto" : "Manual"} · t = ${r.t.toFixed(1)} s${r.running ? "" : " (stopped)"}${checks}${r.connected ? "" : " · tab closed"}`;
+    return el("li", { class: "class-row", dataset: { ref: r.ref } },
+      el("span", { class: "class-text", text }),
+      el("button", { type: "button", text: `Watch ${who}`, onclick: () => app.send({ type: "watch", ref: r.ref }) }),
+      el("button", {
+        type: "button", disabled: !broadcasting && !r.presented, "aria-pressed": String(!!r.presented),
+        text: r.presented ? "Show my own run" : `Show ${who} to the class`,
+        onclick: () => app.send({ type: "present", ref: r.presented ? null : r.ref }),
+      }));
+  }));
 }

@@ -132,3 +132,45 @@ def test_a_wrong_token_opens_a_student_page(browser, server):
         assert "locked by the instructor" in err["message"]
     finally:
         ctx.close()
+
+
+def test_the_class_overview_watches_and_presents_a_student(browser, server):
+    contexts = []
+    try:
+        ctx, teacher, t_errors = _page(browser, f"{server}/?instructor={TOKEN}")
+        contexts.append(ctx)
+        ctx, ann, _ = _page(browser, f"{server}/?student=Ann")
+        contexts.append(ctx)
+        ann.locator("#p-controller-Kc").fill("4")
+        ann.locator("#p-controller-Kc").press("Enter")
+        wait_until(lambda: state(ann, "controller_params.Kc") == 4.0, 10, "Ann's Kc = 4")
+        row = teacher.locator(".class-row", has_text="Ann")
+        row.wait_for(timeout=10000)
+        assert "Ann · Manual · t = 0.0 s (stopped)" in row.inner_text()
+        # Watch: Ann's session, read-only, in a tab of its own.
+        with teacher.context.expect_page() as popup:
+            row.get_by_role("button", name="Watch Ann").click()
+        watch = popup.value
+        watch.wait_for_function("() => window.VCL?.app?.state", timeout=20000)
+        assert state(watch, "controller_params.Kc") == 4.0
+        assert watch.locator("#follow-banner").is_visible()
+        # Present: the broadcast's followers see Ann's run, then the instructor's again.
+        teacher.get_by_role("button", name="Broadcast to the class").click()
+        status = teacher.locator("#broadcast-status")
+        wait_until(lambda: "join code" in status.inner_text(), 10, "the join code")
+        code = status.get_attribute("data-code")
+        ctx, bob, _ = _page(browser, f"{server}/lecture/{code}/")
+        contexts.append(ctx)
+        assert state(bob, "controller_params.Kc") == 1.0  # the instructor's own run
+        teacher.locator(".class-row", has_text="Ann").get_by_role(
+            "button", name="Show Ann to the class").click()
+        wait_until(lambda: state(bob, "controller_params.Kc") == 4.0, 10, "Bob sees Ann's run")
+        teacher.locator(".class-row", has_text="Ann").get_by_role(
+            "button", name="Show my own run").click()
+        wait_until(lambda: state(bob, "controller_params.Kc") == 1.0, 10, "back to the lecture")
+        assert state(bob, "session") == f"lecture-{code}"  # never a student's id either
+        teacher.screenshot(path="/tmp/vcl_e2e_class_overview.png")
+        assert not t_errors, t_errors
+    finally:
+        for c in contexts:
+            c.close()

@@ -78,7 +78,7 @@ async def handle(session: Session, msg: Any) -> None:
             _on_analyse(session, msg)
         case pm.RunAction():
             _on_action(session, msg)
-        case pm.Broadcast() | pm.ShowTab() | pm.Fork():
+        case pm.Broadcast() | pm.ShowTab() | pm.Fork() | pm.Overview() | pm.Watch() | pm.Present():
             lecture.handle(session, msg)
         case _:
             raise ConfigError("type", f"{msg.type!r} is not accepted at this point")

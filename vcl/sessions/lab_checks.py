@@ -47,4 +47,5 @@ async def run_checks(session: Session) -> None:
         except Exception as exc:  # noqa: BLE001 - a bad check must not end the session
             log.warning("session %s: the lab's checks failed: %r", session.tag, exc)
             continue
+        session.checks_met = sum(r.status == "met" for r in results)  # the class overview's
         session.send(msgs.Checks(results=[r.to_dict() for r in results], t=snap.t, epoch=epoch))

@@ -48,12 +48,42 @@ def new_code(taken: set[str] | dict[str, Any]) -> str:
 
 
 class Lecture:
-    """The instructor's session broadcast to its followers."""
+    """A session shown to followers: the instructor's broadcast (``kind`` "broadcast"), or a
+    student's session the instructor watches ("watch").
 
-    def __init__(self, code: str, session: Session) -> None:
+    ``owner`` is the instructor's session, told how many follow; ``session`` is the one shown:
+    the owner's own, or a student's it presents to the class (`show`).
+    """
+
+    def __init__(self, code: str, owner: Session, kind: str = "broadcast",
+                 session: Session | None = None) -> None:
         self.code = code
-        self.session = session
+        self.owner = owner
+        self.kind = kind
+        self.session = session or owner
+        self.session.audiences.append(self)
         self.followers: list[Put] = []
+
+    def show(self, session: Session) -> None:
+        """Show ``session`` instead: the followers get its state and whole history now."""
+        if session is self.session:
+            return
+        if self in self.session.audiences:
+            self.session.audiences.remove(self)
+        self.session = session
+        session.audiences.append(self)
+        state = dumps(session.state().model_copy(update={"session": self.masked_id}))
+        history = dumps(session.history_message("resume"))
+        for put in list(self.followers):
+            put(state, False)
+            put(history, False)
+        session.request_analysis(delay=0.0)
+
+    def detach(self) -> None:
+        """The lecture ends: nothing more is relayed."""
+        if self in self.session.audiences:
+            self.session.audiences.remove(self)
+        self.followers.clear()
 
     @property
     def masked_id(self) -> str:
@@ -78,6 +108,11 @@ class Lecture:
         return msgs.BroadcastState(on=True, code=self.code, followers=len(self.followers),
                                    url=f"/lecture/{self.code}/")
 
+    def tell_owner(self) -> None:
+        """The instructor's page learns the follower count (of its broadcast)."""
+        if self.kind == "broadcast":
+            self.owner.send(self.status())
+
 
 def fork_simulation(sim: Simulation) -> Simulation:
     """A private copy of ``sim`` that may run on its own: the history and the dead-time buffer
@@ -88,22 +123,65 @@ def fork_simulation(sim: Simulation) -> Simulation:
     return fork
 
 
+def _instructor(session: Session, what: str) -> None:
+    if not session.instructor:
+        raise Locked("type", f"{what} (the instructor's link opens a page that may)")
+
+
+def _student(session: Session, ref: str) -> Session:
+    """The session of the instructor's lab whose serial number is ``ref``."""
+    for other in session.manager.sessions.values():
+        if other.tag == f"#{ref}" and other.lab.name == session.lab.name and other is not session:
+            return other
+    raise ConfigError("ref", f"there is no session {ref} in this lab (it may have expired)")
+
+
+def overview(session: Session) -> msgs.ClassOverview:
+    """The sessions of the instructor's lab: anonymous unless the student typed a name."""
+    broadcast = session.manager.broadcast_of(session)
+    rows = []
+    for other in session.manager.sessions.values():
+        if other is session or other.lab.name != session.lab.name or other.instructor:
+            continue
+        rows.append(msgs.SessionRow(
+            ref=other.tag.lstrip("#"), student=other.student, mode=other.sim.mode,
+            t=other.sim.t, running=other.running, connected=other.connected,
+            checks_met=other.checks_met, checks_total=len(other.lab.file.checks),
+            presented=broadcast is not None and broadcast.session is other))
+    return msgs.ClassOverview(lab=session.lab.name, sessions=rows)
+
+
 def handle(session: Session, msg: Any) -> None:
-    """``broadcast`` and ``show_tab`` from the instructor's page; ``fork`` is a follower's."""
+    """The instructor's page: ``broadcast``, ``show_tab``, ``overview``, ``watch``,
+    ``present``; ``fork`` is a follower's (its connection handles it)."""
     manager = session.manager
     match msg:
         case pm.Broadcast():
-            if not session.instructor:
-                raise Locked("type", "broadcasting (the instructor's link opens a page that "
-                             "may)")
+            _instructor(session, "broadcasting")
             if msg.on:
-                lecture = manager.start_lecture(session)
-                session.send(lecture.status())
+                manager.start_lecture(session).tell_owner()
             else:
                 manager.end_lecture(session)
                 session.send(msgs.BroadcastState(on=False, code=None, followers=0, url=None))
         case pm.ShowTab():
-            if session.lecture is not None:
-                session.send(msgs.View(tab=msg.tab))
+            broadcast = manager.broadcast_of(session)
+            if broadcast is not None:
+                broadcast.relay(None, dumps(msgs.View(tab=msg.tab)), False)
+        case pm.Overview():
+            _instructor(session, "the class overview")
+            session.send(overview(session))
+        case pm.Watch():
+            _instructor(session, "watching a student's session")
+            lecture = manager.watch(session, _student(session, msg.ref))
+            session.send(msgs.Watching(ref=msg.ref, code=lecture.code,
+                                       url=f"/lecture/{lecture.code}/"))
+        case pm.Present():
+            _instructor(session, "presenting a student's session")
+            broadcast = manager.broadcast_of(session)
+            if broadcast is None:
+                raise ConfigError("ref", "start the broadcast first: the class sees what it "
+                                  "shows")
+            broadcast.show(_student(session, msg.ref) if msg.ref is not None else session)
+            session.send(overview(session))
         case pm.Fork():
             raise ConfigError("type", "fork is for a page that follows a lecture")

@@ -201,23 +201,44 @@ class SessionManager:
         return token is not None and hmac.compare_digest(token.encode(),
                                                          self.instructor_token.encode())
 
+    def broadcast_of(self, owner: Session) -> Lecture | None:
+        """The broadcast an instructor's session runs, or None."""
+        return next((lec for lec in self.lectures.values()
+                     if lec.owner is owner and lec.kind == "broadcast"), None)
+
     def start_lecture(self, session: Session) -> Lecture:
         """Broadcast ``session`` (an instructor's) under a new join code, or its running one."""
-        if session.lecture is None:
-            session.lecture = Lecture(new_code(self.lectures), session)
-            self.lectures[session.lecture.code] = session.lecture
-            log.info("session %s broadcasts as lecture %s", session.tag, session.lecture.code)
-        return session.lecture
-
-    def end_lecture(self, session: Session) -> None:
-        lecture, session.lecture = session.lecture, None
+        lecture = self.broadcast_of(session)
         if lecture is None:
-            return
-        self.lectures.pop(lecture.code, None)
+            lecture = Lecture(new_code(self.lectures), session)
+            self.lectures[lecture.code] = lecture
+            log.info("session %s broadcasts as lecture %s", session.tag, lecture.code)
+        return lecture
+
+    def watch(self, owner: Session, student: Session) -> Lecture:
+        """A read-only view of a student's session for the instructor (a lecture of its own)."""
+        for lec in self.lectures.values():
+            if lec.owner is owner and lec.kind == "watch" and lec.session is student:
+                return lec
+        lecture = Lecture(new_code(self.lectures), owner, kind="watch", session=student)
+        self.lectures[lecture.code] = lecture
+        return lecture
+
+    def end_lecture(self, owner: Session) -> None:
+        """End every lecture ``owner`` runs, and every lecture that shows it."""
+        ended = [lec for lec in self.lectures.values()
+                 if lec.owner is owner or lec.session is owner]
         notice = msgs.Notice(message="the lecture has ended: what you see stays, but it no "
                              "longer follows the instructor", reason="lecture_ended")
-        lecture.relay(notice, dumps(notice), False)
-        lecture.followers.clear()
+        for lecture in ended:
+            self.lectures.pop(lecture.code, None)
+            if lecture.kind == "broadcast" and lecture.owner is not owner:
+                # A presented student's session went: the broadcast goes back to its owner.
+                self.lectures[lecture.code] = lecture
+                lecture.show(lecture.owner)
+                continue
+            lecture.relay(notice, dumps(notice), False)
+            lecture.detach()
 
     def fork(self, source: Session) -> Session:
         """A private session from ``source``'s state of this instant (a follower's Fork)."""
@@ -231,8 +252,8 @@ class SessionManager:
         session.draws, session.seed_from = dict(source.draws), source.seed_from
         self.sessions[sid] = session
         session.start()
-        log.info("session %s forked from lecture %s (%d open)", session.tag,
-                 source.lecture.code if source.lecture else "-", len(self.sessions))
+        log.info("session %s forked from session %s (%d open)", session.tag, source.tag,
+                 len(self.sessions))
         return session
 
     async def _expire(self, sid: str) -> None:

@@ -108,7 +108,9 @@ class Session:
         self.seed_from = "the session"
         #: Opened with the instructor's link (it may broadcast), and its broadcast if on.
         self.instructor = False
-        self.lecture: Lecture | None = None
+        #: The lectures that show this session to followers (a broadcast, an instructor's watch).
+        self.audiences: list[Lecture] = []
+        self.checks_met: int | None = None  # of the lab's checks, when last judged
         self.running = False
         self.speed = self.lab.file.speed.value  # the speed the lab starts at (1: real time)
         self.epoch = 0  # counts Clear and plant swaps: the page restarts its chart on a new one
@@ -163,15 +165,15 @@ class Session:
     def send(self, msg: msgs.BaseModel) -> None:
         """Send an outbound message (a `vcl.messages` model); a broadcast's followers get
         what shows the run (`vcl.sessions.lecture.RELAYED`), encoded once."""
-        lecture = self.lecture
-        relay = lecture is not None and getattr(msg, "type", None) in RELAYED
+        relay = bool(self.audiences) and getattr(msg, "type", None) in RELAYED
         if self._send is None and not relay:
             return
         text = dumps(msg)
         if self._send is not None:
             self._send(text, False)
         if relay:
-            lecture.relay(msg, text, False)  # type: ignore[union-attr]
+            for lecture in self.audiences:
+                lecture.relay(msg, text, False)
 
     def error(self, field: str, message: str, request: str | None = None, **extra: Any) -> None:
         self.send(msgs.Error(field=field, message=message, request=request, **extra))
@@ -276,10 +278,10 @@ class Session:
         self.send_state()
 
     def send_frame(self, rows: np.ndarray) -> None:
-        lecture = self.lecture if self.lecture is not None and self.lecture.followers else None
-        if self._send is None and lecture is None:
+        audiences = [a for a in self.audiences if a.followers]
+        if self._send is None and not audiences:
             return
-        if self._queued() > MAX_QUEUED_FRAMES and lecture is None:
+        if self._queued() > MAX_QUEUED_FRAMES and not audiences:
             return  # the client cannot keep up; the samples stay in the history
         # Unvalidated on the hot path: the fields come from the engine (the tests' client
         # validates every frame it receives).
@@ -288,7 +290,7 @@ class Session:
         text = dumps(msg)  # once, for the page and every follower of a broadcast
         if self._send is not None and self._queued() <= MAX_QUEUED_FRAMES:
             self._send(text, True)
-        if lecture is not None:
+        for lecture in audiences:
             lecture.relay(None, text, True)
 
     # ------------------------------------------------------------------ inbound messages

@@ -30,7 +30,7 @@ async def follow(conn: Connection, manager: SessionManager, catalog: dict[str, A
     conn.send(lecture.welcome(catalog))
     conn.put(dumps(lecture.session.history_message("resume")))
     lecture.followers.append(conn.put)
-    lecture.session.send(lecture.status())  # the instructor sees one more follower
+    lecture.tell_owner()  # the instructor sees one more follower
     lecture.session.request_analysis(delay=0.0)  # the newcomer's Analysis tab, relayed
     try:
         while not conn.closing:
@@ -46,7 +46,7 @@ async def follow(conn: Connection, manager: SessionManager, catalog: dict[str, A
             if isinstance(msg, Ping):
                 conn.send(msgs.Pong(t=lecture.session.sim.t))
             elif isinstance(msg, Fork):
-                if lecture.session.lecture is not lecture or lecture.session.closed:
+                if manager.lectures.get(code) is not lecture or lecture.session.closed:
                     conn.error("type", "the lecture has ended: there is nothing to fork", "fork")
                     continue
                 try:
@@ -69,5 +69,5 @@ async def follow(conn: Connection, manager: SessionManager, catalog: dict[str, A
     finally:
         if conn.put in lecture.followers:
             lecture.followers.remove(conn.put)
-        if lecture.session.lecture is lecture:
-            lecture.session.send(lecture.status())
+        if manager.lectures.get(code) is lecture:
+            lecture.tell_owner()

@@ -265,8 +265,9 @@ async def _handshake(conn: Connection, manager: SessionManager, catalog: dict) -
     conn.send(msgs.Welcome(session=session.id, resumed=resumed, catalog=catalog,
                            state=session.state(), lab=session.lab.summary(session.student),
                            instructor=session.instructor))
-    if session.lecture is not None:  # the instructor's page came back: its broadcast goes on
-        session.send(session.lecture.status())
+    broadcast = manager.broadcast_of(session)
+    if broadcast is not None:  # the instructor's page came back: its broadcast goes on
+        broadcast.tell_owner()
     if resumed:
         session.send(session.history_message("resume"))
         if session.restored_notice is not None:  # how much of the run its old worker lost
