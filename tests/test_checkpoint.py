@@ -34,6 +34,12 @@ def _configure(case: str) -> Simulation:
         sim.set_structure(ControlStructure(("q1", "q2"), ("h1", "h2")))
         sim.set_signal("setpoint:h2", Signal(kind="step", amplitude=0.05, start=0.3,
                                              offset=sim.controller_signals().y[1]))
+    elif case == "discrete_linear_pid":  # a sampled plant: its held inputs come along
+        sim = Simulation(REG.plant("linear")(), REG.controller("pid")())
+        assert sim.plant.sample_time() > 0
+        cv = sim.structure.cvs[0]
+        sim.set_signal(f"setpoint:{cv}", Signal(kind="step", amplitude=0.1, start=0.2,
+                                               offset=float(sim.controller_signals().y[0])))
     else:  # the DC motor under PID, a disturbance step and a re-pairing's new segment
         sim = Simulation(REG.plant("dc_motor")(), REG.controller("pid")())
         sim.set_signal("setpoint:omega", Signal(kind="step", amplitude=2.0, start=0.1))
@@ -44,7 +50,8 @@ def _configure(case: str) -> Simulation:
     return sim
 
 
-@pytest.mark.parametrize("case", ["dc_motor_pid", "fopdt_pi2", "two_tanks_lqr"])
+@pytest.mark.parametrize("case", ["dc_motor_pid", "fopdt_pi2", "two_tanks_lqr",
+                                  "discrete_linear_pid"])
 def test_a_restored_run_goes_on_exactly_as_the_uninterrupted_one(case):
     a = _configure(case)
     cp, blocks = _saved(a)

@@ -1028,7 +1028,9 @@ class Simulation:
         return {"k": self.k, "x": self.x.tolist(), "xc": self.xc.tolist(),
                 "u_hold": self.u_hold.tolist(), "next_sample": int(self._next_sample),
                 "overruns": (int(self.overruns[0]), float(self.overruns[1])),
-                "delay_t": d.t[: d.n].tolist(), "delay_u": d.u[:, : d.n].tolist()}
+                "delay_t": d.t[: d.n].tolist(), "delay_u": d.u[:, : d.n].tolist(),
+                "plant_u": None if self._plant_u is None else
+                [self._plant_u[0].tolist(), self._plant_u[1].tolist()]}
 
     def restore_dynamic(self, state: Mapping[str, Any]) -> None:
         """Take up a run where `dynamic_state` left it (same structure, built here)."""
@@ -1039,6 +1041,9 @@ class Simulation:
         self.k, self.x, self.xc, self.u_hold = int(state["k"]), x, xc, u
         self._next_sample = int(state["next_sample"])
         self.overruns = (int(state["overruns"][0]), float(state["overruns"][1]))
+        held = state.get("plant_u")
+        self._plant_u = None if held is None else (np.asarray(held[0], dtype=float),
+                                                   np.asarray(held[1], dtype=float))
         self._delay = _Delay()
         if state["delay_t"]:
             self._delay.push(np.asarray(state["delay_t"], dtype=float),

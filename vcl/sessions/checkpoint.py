@@ -68,6 +68,7 @@ class Checkpoint(BaseModel):
     overruns: tuple[int, float]
     delay_t: list[float]
     delay_u: list[list[float]]
+    plant_u: tuple[list[float], list[float]] | None = None  # a discrete plant's held u and d
     events: list[tuple[float, str]]
     rows: int = Field(description="rows of history saved in blocks so far")
     speed: float
@@ -113,7 +114,7 @@ def restore(cp: Checkpoint, blocks: list[tuple[Block, np.ndarray]],
     if cp.mode != sim.mode:
         sim.set_mode(cp.mode)
     sim.restore_dynamic(cp.model_dump(include={
-        "k", "x", "xc", "u_hold", "next_sample", "overruns", "delay_t", "delay_u"}))
+        "k", "x", "xc", "u_hold", "next_sample", "overruns", "delay_t", "delay_u", "plant_u"}))
     sim.events = [tuple(e) for e in cp.events]  # type: ignore[misc]
     history = History(blocks[0][0].columns if blocks else sim.columns(),
                       sim.history.max_rows)
