@@ -54,6 +54,13 @@ poles and zeros.
 A PI controller follows a ramp set point of slope $a$ with the steady error
 $a\,\tau_I/(K K_c)$; a PI² controller (chapter 3) follows it with none. The PI² controller's
 "Tune from FOPDT" action reads $K$, $\tau$ and $\theta$ from this plant.
+
+### No actuator limits
+
+The FOPDT stands for any self-regulating process in deviation variables, so it declares no
+actuator limits: $u$ is applied whatever its value (chapter 3's ramps run for thousands of
+seconds). To study a real valve, set the controller's **u_min** and **u_max** (0 and 100 for a
+0-100 % valve in absolute terms).
 """
 
 

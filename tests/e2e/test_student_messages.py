@@ -22,8 +22,12 @@ def _in_viewport(page, selector: str) -> bool:
 def test_a_divergence_is_said_beside_run_and_goes_with_clear(lab_page):
     page, rec = lab_page
     page.set_viewport_size({"width": 1280, "height": 720})
-    type_value(page, "Bias", "1e10")  # a voltage beyond 1e9: the run stops as diverged
-    page.wait_for_function("() => window.VCL.app.state.bias.V === 1e10")
+    # The DC motor's 24 V supply bounds everything: the FOPDT is an abstract model without
+    # actuator limits, so an input of 1e10 takes its output beyond 1e9 and the run stops.
+    page.get_by_role("combobox", name="Plant", exact=True).select_option("fopdt")
+    page.wait_for_function("() => window.VCL.app.state.plant === 'fopdt'")
+    type_value(page, "Bias", "1e10")
+    page.wait_for_function("() => window.VCL.app.state.bias.u === 1e10")
     button(page, "Run").click()
     page.wait_for_function(
         "() => window.VCL.app.state.stopped_reason === 'diverged'", timeout=20000
