@@ -46,7 +46,12 @@ differentiated, so a ramp lags by $k_2/k_1$ times its slope):
   $\omega = 2$, $\varphi = 0$);
 - **figure-eight** (a lemniscate of Gerono): $c + A(\sin\phi, \sin\phi\cos\phi)$, $\phi = \omega t +
   \varphi$;
-- **line**: from $c$ at $t = 0$ at the speed $v_L$ in the direction $\psi$.
+- **line**: from $c$ at $t = 0$ at the speed $v_L$ in the direction $\psi$;
+- **drawn**: a closed path drawn with the mouse on the arena (or typed as its 13 waypoints
+  **wx j**, **wy j**), traversed once per $2\pi/\omega$ seconds: the trigonometric
+  interpolation through the waypoints at the phases $2\pi j/13$, smooth, with analytic
+  derivatives. The default waypoints lie on Table 5-1's circle, which the interpolation then
+  reproduces exactly.
 
 With **leader** "robot 1", robot 1 tracks the path itself (its offsets are 0, as Table 5-1's
 leader); the followers' references are built from the path $x^{ref}_L$, as (5-49)-(5-50) print
@@ -100,7 +105,9 @@ decays with the time constant $\tau_b$. Off, $\chi_i(0) = (\chi_{1,0}, \chi_{2,0
 law (in the background; the loop stays closed); everything else is live.
 """
 
-PATHS = ("circle", "figure-eight", "line")
+PATHS = ("circle", "figure-eight", "line", "drawn")
+#: Waypoints of a drawn path (odd: the trigonometric interpolation through them is unique).
+WAYPOINTS = 13
 AVOID = ("none", "nonsmooth (5-72)", "smooth (5-74)", "hard switch at R")
 SHAPES = ("V (Table 5-1)", "line abreast", "grid", "ring")
 #: Per robot: chi1, chi2, and the take-over offsets of v1 and v2; one clock before them all.
@@ -153,14 +160,39 @@ def path_point(p: dict, t) -> tuple[tuple, tuple, tuple, tuple]:
     ux, uy = ca.cos(p["psi"]), ca.sin(p["psi"])
     v = p["v_line"]
     line = ((v * t * ux, v * t * uy), (v * ux, v * uy), (0, 0), (0, 0))
+    drawn = drawn_path(p, ph, w)
     kind = p["path"]
     out = []
-    for a, b, cc in zip(circle, eight, line, strict=True):
-        out.append(tuple(ca.if_else(kind == 0, a[m], ca.if_else(kind == 1, b[m], cc[m]))
-                         for m in range(2)))
+    for a, b, cc, dd in zip(circle, eight, line, drawn, strict=True):
+        out.append(tuple(ca.if_else(kind == 0, a[m], ca.if_else(
+            kind == 1, b[m], ca.if_else(kind == 2, cc[m], dd[m]))) for m in range(2)))
     (P, V, Acc, J) = out
-    P = (P[0] + p["c1"], P[1] + p["c2"])
+    shifted = kind < 2.5  # a drawn path's waypoints are where they are drawn
+    P = (P[0] + ca.if_else(shifted, p["c1"], 0), P[1] + ca.if_else(shifted, p["c2"], 0))
     return P, V, Acc, J
+
+
+def drawn_path(p: dict, ph, w) -> tuple[tuple, ...]:
+    """The closed path through the waypoints (wx_j, wy_j) at the phases 2 pi j / K: their
+    trigonometric interpolation (K odd, harmonics 1 to (K - 1) / 2), smooth with analytic
+    derivatives; position and three derivatives at the phase ``ph`` turning at ``w``."""
+    K = WAYPOINTS
+    phis = [2 * np.pi * j / K for j in range(K)]
+    out = []
+    for axis in "xy":
+        pts = [p[f"w{axis}_{j + 1}"] for j in range(K)]
+        x = sum(pts) / K
+        dx = d2x = d3x = 0
+        for k in range(1, (K - 1) // 2 + 1):
+            a = 2 / K * sum(v * math.cos(k * f) for v, f in zip(pts, phis, strict=True))
+            b = 2 / K * sum(v * math.sin(k * f) for v, f in zip(pts, phis, strict=True))
+            ck, sk = ca.cos(k * ph), ca.sin(k * ph)
+            x += a * ck + b * sk
+            dx += w * k * (b * ck - a * sk)
+            d2x -= w**2 * k**2 * (a * ck + b * sk)
+            d3x += w**3 * k**3 * (a * sk - b * ck)
+        out.append((x, dx, d2x, d3x))
+    return tuple((out[0][m], out[1][m]) for m in range(4))
 
 
 def _turn(V, Acc):
@@ -243,13 +275,18 @@ class Flocking(Controller):
         Parameter("A", "A", "m", 1.0, 0.0, 100.0, "Radius of the circle, size of the eight",
                   shown_when=(("path", (0.0, 1.0)),)),
         Parameter("omega", "ω", "rad/s", 2.0, -50.0, 50.0, "Angular rate along the path",
-                  shown_when=(("path", (0.0, 1.0)),)),
+                  shown_when=(("path", (0.0, 1.0, 3.0)),)),
         Parameter("phase", "φ", "rad", 0.0, -10.0, 10.0, "Phase at t = 0",
-                  shown_when=(("path", (0.0, 1.0)),)),
+                  shown_when=(("path", (0.0, 1.0, 3.0)),)),
         Parameter("v_line", "v_L", "m/s", 0.5, -10.0, 10.0, "Speed along the line",
                   shown_when=(("path", (2.0,)),)),
         Parameter("psi", "ψ", "rad", 0.0, -10.0, 10.0, "Direction of the line",
                   shown_when=(("path", (2.0,)),)),
+        *(Parameter(f"w{axis}_{j}", f"w{axis} {j}", "m",
+                    round(2.0 + (math.cos if axis == "x" else math.sin)(
+                        2 * math.pi * (j - 1) / WAYPOINTS), 6), -100.0, 100.0,
+                    f"Waypoint {j} of a drawn path, {axis}", shown_when=(("path", (3.0,)),))
+          for j in range(1, WAYPOINTS + 1) for axis in "xy"),
         Parameter("leader", "leader", "", 1, 0, 1, "Who leads: a virtual leader, or robot 1 "
                   "on the path with offset 0", kind="int", choices=("virtual", "robot 1")),
         Parameter("formation", "formation", "", 1, 0, 1, "Offsets fixed in the arena or turning "

@@ -2,7 +2,9 @@
 // (tinted when another robot is inside), the reference points and the leader's path of the
 // flocking controller, obstacles, and live readouts. A robot dragged with the mouse is carried
 // where it is dropped (the plant's malfunction "carried to (fx, fy)"); the form above the arena
-// does the same from the keyboard, and starts the other malfunctions. Styled inline (no page CSS needed) with
+// does the same from the keyboard, and starts the other malfunctions. "Draw path", then a
+// closed stroke on the arena, gives the flocking law a drawn path (its 13 waypoints, also in
+// the Controller tab's form). Styled inline (no page CSS needed) with
 // thick strokes and large text for a projector. Loaded by static/js/animation.js.
 
 const TAU = 2 * Math.PI;
@@ -32,6 +34,17 @@ export default function create(root, ctx) {
   const showZones = check("r and R zones", true);
   const showRefs = check("references and path", true);
   const showLabels = check("robot numbers", true);
+  const drawBtn = document.createElement("button");
+  drawBtn.type = "button";
+  drawBtn.textContent = "Draw path";
+  drawBtn.setAttribute("aria-pressed", "false");
+  drawBtn.title = "Then draw a closed path on the arena with the mouse: the leader follows it";
+  bar.append(drawBtn);
+  drawBtn.addEventListener("click", () => {
+    const on = drawBtn.getAttribute("aria-pressed") !== "true";
+    drawBtn.setAttribute("aria-pressed", String(on));
+    el.style.cursor = on ? "crosshair" : "";
+  });
   const trailLabel = document.createElement("label");
   const trailSel = document.createElement("select");
   for (const [v, text] of TRAILS) trailSel.append(new Option(text, v, v === "5", v === "5"));
@@ -192,7 +205,9 @@ export default function create(root, ctx) {
     return [(pt.x - pad) / s, H - (pt.y - pad) / s];
   }
   function startDrag(ev, i) {
+    if (drawBtn.getAttribute("aria-pressed") === "true") return; // drawing a path over it
     ev.preventDefault();
+    ev.stopPropagation();
     el.setPointerCapture?.(ev.pointerId);
     dragging = { i, at: toArena(ev.clientX, ev.clientY) };
     ghost.style.display = "";
@@ -203,7 +218,57 @@ export default function create(root, ctx) {
     ghost.setAttribute("cx", X(dragging.at[0]));
     ghost.setAttribute("cy", Y(dragging.at[1]));
   }
+  // -- drawing the leader's path: a closed stroke, resampled to the 13 waypoints ------------
+  const stroke = svg("polyline", { fill: "none", stroke: "#111", "stroke-width": 3, style: "display:none;pointer-events:none" });
+  el.append(stroke);
+  let drawing = null;
+  el.addEventListener("pointerdown", (ev) => {
+    if (drawBtn.getAttribute("aria-pressed") !== "true" || dragging) return;
+    const at = toArena(ev.clientX, ev.clientY);
+    if (!at) return;
+    ev.preventDefault();
+    el.setPointerCapture?.(ev.pointerId);
+    drawing = [at];
+    stroke.style.display = "";
+  });
+  function waypoints(pts, K = 13) {
+    const ring = [...pts, pts[0]];
+    const len = [0];
+    for (let k = 1; k < ring.length; k++) len.push(len[k - 1] + Math.hypot(ring[k][0] - ring[k - 1][0], ring[k][1] - ring[k - 1][1]));
+    const total = len[len.length - 1];
+    const out = [];
+    for (let j = 0, k = 1; j < K; j++) {
+      const want = (total * j) / K;
+      while (k < len.length - 1 && len[k] < want) k++;
+      const f = len[k] > len[k - 1] ? (want - len[k - 1]) / (len[k] - len[k - 1]) : 0;
+      out.push([ring[k - 1][0] + f * (ring[k][0] - ring[k - 1][0]), ring[k - 1][1] + f * (ring[k][1] - ring[k - 1][1])]);
+    }
+    return out;
+  }
+  const endStroke = (ev) => {
+    if (!drawing) return;
+    const pts = drawing;
+    drawing = null;
+    stroke.style.display = "none";
+    drawBtn.setAttribute("aria-pressed", "false");
+    el.style.cursor = "";
+    if (ev.type !== "pointerup" || pts.length < 3) return;
+    const values = { path: 3 };
+    waypoints(pts).forEach(([x, y], j) => {
+      values[`wx_${j + 1}`] = Number(x.toFixed(3));
+      values[`wy_${j + 1}`] = Number(y.toFixed(3));
+    });
+    ctx.setParams?.("controller", values);
+  };
+  el.addEventListener("pointerup", endStroke);
+  el.addEventListener("pointercancel", endStroke);
   el.addEventListener("pointermove", (ev) => {
+    if (drawing) {
+      const at = toArena(ev.clientX, ev.clientY);
+      if (at) drawing.push(at);
+      stroke.setAttribute("points", drawing.map(([x, y]) => `${X(x).toFixed(1)},${Y(y).toFixed(1)}`).join(" "));
+      return;
+    }
     if (!dragging) return;
     dragging.at = toArena(ev.clientX, ev.clientY);
     moveGhost();
@@ -229,6 +294,20 @@ export default function create(root, ctx) {
   // -- the flocking controller's reference, recomputed for the drawing ---------------------
   function leader(c, t) {
     const A = c.A, w = c.omega, ph = w * t + c.phase;
+    if (c.path === 3) { // the trigonometric interpolation through the waypoints (flocking.py)
+      const K = 13, P = [0, 0], V = [0, 0];
+      ["x", "y"].forEach((axis, m) => {
+        const pts = Array.from({ length: K }, (_, j) => c[`w${axis}_${j + 1}`] ?? 0);
+        P[m] = pts.reduce((u, v) => u + v, 0) / K;
+        for (let k = 1; k <= (K - 1) / 2; k++) {
+          let a = 0, b = 0;
+          pts.forEach((v, j) => { a += (2 / K) * v * Math.cos((k * TAU * j) / K); b += (2 / K) * v * Math.sin((k * TAU * j) / K); });
+          P[m] += a * Math.cos(k * ph) + b * Math.sin(k * ph);
+          V[m] += w * k * (b * Math.cos(k * ph) - a * Math.sin(k * ph));
+        }
+      });
+      return { P, V };
+    }
     if (c.path === 1) {
       return { P: [c.c1 + A * Math.sin(ph), c.c2 + A * Math.sin(ph) * Math.cos(ph)],
         V: [A * w * Math.cos(ph), A * w * Math.cos(2 * ph)] };

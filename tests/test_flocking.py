@@ -181,3 +181,36 @@ def test_robots_steer_round_an_obstacle_on_their_path():
         dist = np.hypot(col(cols, data, "x1_1") - at[0], col(cols, data, "x2_1") - at[1])
         clear[avoid] = dist.min() - 0.2
     assert clear[0] < 0 < clear[1]
+
+
+def test_a_drawn_path_passes_its_waypoints_with_consistent_derivatives():
+    from vcl.controllers.flocking import WAYPOINTS, path_point
+
+    ctrl = REG.controller("flocking")
+    rng = np.random.default_rng(3)
+    p = {q.name: q.default for q in ctrl.parameters}
+    pts = rng.uniform(0, 5, (WAYPOINTS, 2))
+    p.update({f"w{a}_{j + 1}": float(pts[j, m]) for j in range(WAYPOINTS)
+              for m, a in enumerate("xy")})
+    p.update({"path": 3, "omega": 0.7, "phase": 0.0})
+
+    def at(t):
+        return [np.array([float(v) for v in pair]) for pair in path_point(p, t)]
+
+    for j in range(WAYPOINTS):
+        P, _, _, _ = at(2 * np.pi * j / WAYPOINTS / 0.7)
+        assert np.allclose(P, pts[j], atol=1e-9)
+    h, t0 = 1e-5, 1.234
+    P, V, A, J = at(t0)
+    assert np.allclose(V, (at(t0 + h)[0] - at(t0 - h)[0]) / (2 * h), atol=1e-6)
+    assert np.allclose(A, (at(t0 + h)[1] - at(t0 - h)[1]) / (2 * h), atol=1e-5)
+    assert np.allclose(J, (at(t0 + h)[2] - at(t0 - h)[2]) / (2 * h), atol=1e-4)
+
+
+def test_the_default_drawn_path_is_table_5_1_circle():
+    runs = {}
+    for path in (0, 3):
+        cols, data, _ = run(3, {**TABLE, "path": path}, 2.0)
+        runs[path] = data[:, [cols.index(f"x{k}_{i}") for i in (1, 2, 3) for k in (1, 2)]]
+    # The same loop: the default waypoints are the circle's points rounded to 1e-6 m.
+    assert np.abs(runs[0] - runs[3]).max() < 1e-5

@@ -106,3 +106,36 @@ def test_a_malfunction_from_the_form_and_a_dragged_robot(lab_page):
     assert p["fault_kind"] == 3
     assert p["fx"] == pytest.approx(1.0, abs=0.02) and p["fy"] == pytest.approx(3.0, abs=0.02)
     assert not [e for e in rec.errors if "favicon" not in e], rec.errors
+
+
+def test_a_path_drawn_on_the_arena_becomes_the_leaders_path(lab_page):
+    page, rec = lab_page
+    page.get_by_role("combobox", name="Plant", exact=True).select_option("swarm")
+    page.wait_for_function("() => window.VCL.app.state.plant === 'swarm'")
+    page.get_by_role("combobox", name="Controller", exact=True).select_option("flocking")
+    page.wait_for_function("() => window.VCL.app.state.controller === 'flocking'"
+                           " && !window.VCL.app.state.preparing", timeout=60000)
+    page.wait_for_selector("svg.swarm", timeout=20000)
+    to_px = """([x, y]) => { const el = document.querySelector('svg.swarm');
+        const s = 640 / 6; const p = new DOMPoint(14 + x * s, 14 + (4 - y) * s)
+        .matrixTransform(el.getScreenCTM()); return [p.x, p.y]; }"""
+    # A square of side 2 m with its corner at (1, 1), drawn counter-clockwise.
+    corners = [(1, 1), (3, 1), (3, 3), (1, 3), (1, 1.05)]
+    button(page, "Draw path").click()
+    assert button(page, "Draw path").get_attribute("aria-pressed") == "true"
+    page.mouse.move(*page.evaluate(to_px, corners[0]))
+    page.mouse.down()
+    for c in corners[1:]:
+        page.mouse.move(*page.evaluate(to_px, c), steps=8)
+    page.mouse.up()
+    page.wait_for_function("() => window.VCL.app.state.controller_params.path === 3")
+    p = state(page, "controller_params")
+    pts = [(p[f"wx_{j}"], p[f"wy_{j}"]) for j in range(1, 14)]
+    # Every waypoint lies on the square's outline, the first at its start, spread along it.
+    for x, y in pts:
+        on_edge = min(abs(x - 1), abs(x - 3), abs(y - 1), abs(y - 3))
+        assert on_edge < 0.03 and 0.97 < x < 3.03 and 0.97 < y < 3.03, (x, y)
+    assert pts[0] == pytest.approx((1, 1), abs=0.03)
+    assert pts[3] == pytest.approx((1 + 8 * 3 / 13, 1), abs=0.05)  # 3/13 of the 8 m outline
+    assert button(page, "Draw path").get_attribute("aria-pressed") == "false"
+    assert not [e for e in rec.errors if "favicon" not in e], rec.errors
