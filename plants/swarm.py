@@ -22,6 +22,10 @@ The number of robots $N$ (1 to 200) is a structural parameter: changing it rebui
 and restarts the run. The arena is a rectangle of **width** by **height** metres with its corner
 at the origin; it is drawn, and robots may leave it (nothing stops them).
 
+**Manual.** Each robot has its own pair of inputs; with **all as robot 1** on, every robot
+moves with robot 1's ($v_{1,1}$, $v_{2,1}$), so one pair of sliders or signals drives the whole
+swarm (switch it off before closing a loop that drives each robot).
+
 **Actuator limits.** With **limits** on, each robot's speed is clipped to
 $|v_{1i}| \le v_{max}$ and its turn rate to $|v_{2i}| \le \omega_{max}$ (the record keeps the
 commanded values; the derived output $n_{sat}$ counts the robots being clipped).
@@ -121,6 +125,9 @@ class Swarm(Plant):
                   shown_when=(("limits", (1.0,)),)),
         Parameter("w_max", "ω_max", "rad/s", 10.0, 0.01, 1000.0,
                   "Largest turn rate with limits on", shown_when=(("limits", (1.0,)),)),
+        Parameter("same", "all as robot 1", "", 0.0, 0.0, 1.0,
+                  "Every robot moves with robot 1's inputs (one pair of sliders in Manual)",
+                  kind="bool"),
         Parameter("d_col", "d_col", "m", 0.3, 0.0, 10.0,
                   "Collision distance: pairs closer than this are counted as collisions"),
         Parameter("start", "start", "", 0, 0, len(STARTS) - 1,
@@ -216,8 +223,11 @@ class Swarm(Plant):
         out = []
         on = ca.logic_and(t >= p["fault_start"], t < p["fault_start"] + p["fault_for"])
         kind = p["fault_kind"]
+        same = p["same"] > 0.5
         for i in range(self.n):
             v, w = u[2 * i], u[2 * i + 1]
+            if i:
+                v, w = ca.if_else(same, u[0], v), ca.if_else(same, u[1], w)
             lim = p["limits"] > 0.5
             v = ca.if_else(lim, _clip(v, p["v_max"]), v)
             w = ca.if_else(lim, _clip(w, p["w_max"]), w)

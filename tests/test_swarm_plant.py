@@ -121,3 +121,11 @@ def test_table_5_1_start_and_one_robot_has_no_pair_outputs():
     assert np.allclose(plant.x0(), [3, 2, 0, 2, 2, 0, 3.5, 2.5, 0])
     one = REG.plant("swarm")({"N": 1})
     assert "d_min" not in [v.name for v in one.derived]
+
+
+def test_all_as_robot_1_drives_every_robot_with_one_pair_of_inputs():
+    cols, data, _ = manual({"N": 3, "same": 1}, {"v1_1": 0.5, "v2_1": 0.0, "v1_3": 9.0}, 1000)
+    t = data[:, 0]
+    for i, x0 in ((1, 3.0), (2, 2.0), (3, 3.5)):  # Table 5-1's start, all heading along x
+        assert np.allclose(data[:, cols.index(f"x1_{i}")], x0 + 0.5 * t, atol=1e-9)
+    assert np.allclose(data[:, cols.index("v1_3")], 9.0)  # its own input is recorded, unused
