@@ -14,6 +14,7 @@ import { initDock } from "./dock.js";
 import { byName, loopColumns } from "./util.js";
 import { applyLab, lockSetpointHandles, showCheckSpecs, showChecks } from "./lab.js";
 import { initLecture } from "./lecture.js";
+import { initPresentation } from "./present.js";
 
 const status = new Status();
 const link = connect({ onStatus: (s) => status.connection(s), onReplaced: showReplaced });
@@ -54,6 +55,7 @@ app.animation = new Animation(document.getElementById("animation-root"), (pv, v)
 app.controls = new Controls(app);
 app.sim = new SimulationTab(app);
 initLecture(app);
+initPresentation(app);
 const shownDocs = {};
 initDock();
 initTabs(document.querySelector('[role="tablist"]'), (id) => {
