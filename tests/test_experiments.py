@@ -87,6 +87,49 @@ def test_pi_overshoot_and_settling(kc, tau_i, overshoot, settling):
     assert info["Overshoot"] == pytest.approx(overshoot, abs=0.6)
     assert info["SettlingTime"] == pytest.approx(settling, rel=0.04)
     assert f"{overshoot} %" in text and f"{settling:g}" in text
+    # The experiment's 0.1 rad/s steps keep the voltage within the 24 V supply (linear loop).
+    V = control.feedback(C, G)  # set point -> V
+    _, v = control.step_response(V, np.linspace(0.0, 10.0, 20001))
+    assert 0.1 * np.max(np.abs(v)) < 24
+    assert "steps of 0.1 rad/s" in text and "at most about 20 V" in text
+
+
+def test_pi_steps_of_1_rad_s_saturate_the_supply():
+    """Step 5 of Experiment 3: 1 rad/s steps ask more than 24 V from Kc = 50 on; the figures of
+    the saturated loop from an independent DOP853 model of motor + PI with conditional
+    integration (tests/test_actuator_limits.py)."""
+    from tests.test_actuator_limits import _motor_pi
+
+    text = _text("03_pi_tuning")
+    for kc, asked in ((50, "51 V"), (200, "201 V")):
+        _, v = control.step_response(control.feedback(kc * control.tf([0.5, 1], [0.5, 0]), G),
+                                     np.linspace(0.0, 10.0, 20001))
+        assert f"{np.max(v):.0f} V" == asked and asked in text
+    for kc, overshoot, settling in ((50, "0 %", "1.35"), (100, "0.9 %", "1.21"),
+                                    (200, "3.5 %", "0.97")):
+        t, w, v = _motor_pi(kc, 0.5, 1.0, 6.0, anti_windup=True)
+        assert v.max() == pytest.approx(24.0)
+        assert f"{max(0.0, (w.max() - 1) * 100):.1f}".rstrip("0").rstrip(".") + " %" == overshoot
+        late = np.nonzero(np.abs(w - 1) > 0.02)[0][-1]
+        assert t[late] == pytest.approx(float(settling), abs=0.01)
+        assert overshoot in text and settling in text
+
+
+def test_p_only_under_the_supply_limit():
+    """Experiment 2: the 1 rad/s step saturates at Kc = 50 and 100 but the settled voltage is
+    within 24 V (the offset is unchanged); at Ku a 0.1 rad step needs about 12 V at most."""
+    text = _text("02_p_only")
+    for kc, settled in ((50, "8.3"), (100, "9.1")):
+        V = control.feedback(kc, G)
+        _, v = control.step_response(V, np.linspace(0.0, 10.0, 10001))
+        assert v[0] == pytest.approx(kc) and v[0] > 24
+        assert f"{control.dcgain(V):.1f}" == settled and settled + " V" in text.replace(
+            "8.3 and 9.1 V", "8.3 V 9.1 V")
+    gm, _, _, _ = control.margin(G * control.tf([1], [1, 0]))
+    V = control.feedback(gm, G * control.tf([1], [1, 0]))
+    _, v = control.step_response(V, np.linspace(0.0, 20.0, 40001))
+    assert 0.1 * np.max(np.abs(v)) == pytest.approx(12, abs=0.5) and "about 12 V" in text
+    assert "set point of 0.1 rad" in text
 
 
 # -- Experiments 10 and 11: FOPDT loops with dead time, from an independent simulator ------------
