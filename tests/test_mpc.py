@@ -161,3 +161,17 @@ def test_linear_model_closes_the_loop_as_the_law_does():
 
     assert np.allclose(big(np.linalg.eigvals(Acl)), big(np.linalg.eigvals(loop.Acl)),
                        atol=1e-6)
+
+
+def test_bounds_that_are_not_active_give_the_unconstrained_law():
+    """Loose bounds: every sample is the closed-form law's (no QP is needed where its optimum
+    meets the bounds), sample by sample equal to a loop without bounds."""
+    loose = {"umax_Tc": 400.0, "umin_Tc": 200.0, "dumax_F": 1.0, "ymax_c": 5.0}
+    runs = []
+    for params in ({}, loose):
+        sim = cstr_loop({"row": 2, **params})
+        sim.set_signal("setpoint:c", Signal("step", offset=at(sim, "c", 0.9), amplitude=-0.02,
+                                            start=2))
+        sim.advance(8000)
+        runs.append(sim.history.table()[1])
+    assert np.array_equal(runs[0], runs[1], equal_nan=True)  # r, e are empty in Manual

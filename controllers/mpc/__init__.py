@@ -385,8 +385,18 @@ class MPC(Controller):
         else:
             th = F.T @ v
             u1 = self._m[F.u1]
-            sol = self._qp_ready.solve(th, u1, self._bounds, self._packed)
-            if sol.ok:
+            U = law.K @ th
+            if self._within(U, u1, th):
+                # The unconstrained optimum meets every bound, so it is the QP's optimum too
+                # (a convex problem): no solve.
+                sol = None
+                if self._notes:
+                    self._notes = []
+            else:
+                sol = self._qp_ready.solve(th, u1, self._bounds, self._packed)
+            if sol is None:
+                pass
+            elif sol.ok:
                 U = sol.U
                 self._notes = ([f"t = {sig.t:.4g}: " + "; ".join(sol.active) + "."]
                                if sol.active else [])
@@ -398,6 +408,22 @@ class MPC(Controller):
         self._last = (v, U, u)
         self._m = F.N @ v + F.Nu @ u
         return u
+
+    def _within(self, U: np.ndarray, u1: np.ndarray, th: np.ndarray) -> bool:
+        """Whether the moves ``U`` meet every hard bound and keep the predicted CVs within
+        their soft bounds."""
+        b = self._bounds
+        Um = U.reshape(-1, len(u1))
+        if (Um > b.u_max).any() or (Um < b.u_min).any():
+            return False
+        if self._qp_ready.rate and (np.abs(np.diff(np.vstack([u1, Um]), axis=0))
+                                    > b.du_max).any():
+            return False
+        if self._qp_ready.out:
+            Y = (self._law.Phi @ U + self._law.Gy @ th).reshape(-1, len(b.y_max))
+            if (Y > b.y_max).any() or (Y < b.y_min).any():
+                return False
+        return True
 
     def _zeros(self):
         n, nu, ny = self._law.model.sizes
