@@ -65,11 +65,26 @@ class ControlStructure:
 
 @dataclass(frozen=True)
 class Action:
-    """A button a controller offers in its panel ("Tune from FOPDT", "Optimise ITAE")."""
+    """A button a controller offers in its panel ("Tune from FOPDT", "Optimise ITAE").
+
+    ``needs(plant)`` says why the action cannot apply to ``plant`` (a sentence), or returns
+    None when it can; the page shows the button off, with that reason, from the start, and
+    asks again whenever the plant or its parameters change. None: always applicable.
+    """
 
     name: str
     label: str
     description: str = ""
+    needs: Callable[[Any], str | None] | None = None
+
+    def available(self, plant: Any) -> str | None:
+        """None when the action applies to ``plant``; otherwise why not."""
+        if self.needs is None or plant is None:
+            return None
+        try:
+            return self.needs(plant)
+        except Exception as exc:  # a broken check must not break the state message
+            return f"could not check ({exc})"
 
 
 @dataclass
@@ -375,7 +390,8 @@ class Controller:
             "parameters": [p.info() for p in params],
             "sampled": cls.sampled,
             "decentralised": cls.decentralised,
-            "actions": [{"name": a.name, "label": a.label, "description": a.description}
+            "actions": [{"name": a.name, "label": a.label, "description": a.description,
+                         "unavailable": a.available(getattr(instance, "plant", None))}
                         for a in cls.actions],
         }
 

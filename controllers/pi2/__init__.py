@@ -145,9 +145,11 @@ class PI2(Controller):
     )
     actions = (
         Action("tune_fopdt", "Tune from FOPDT",
-               "Fill the parameters from Table 3-1 for the plant's K, tau and theta"),
+               "Fill the parameters from Table 3-1 for the plant's K, tau and theta",
+               needs=lambda plant: _not_fopdt(plant)),
         Action("optimise_itae", "Optimise ITAE",
-               "Minimise the ITAE of the ramp response for the current plant (takes a second)"),
+               "Minimise the ITAE of the ramp response for the current plant (takes a second)",
+               needs=lambda plant: _not_fopdt(plant)),
     )
     doc = DOC
 
@@ -358,6 +360,15 @@ class PI2(Controller):
                                      "verdict": verdict.kind,
                                      "slowest_time_constant": verdict.slowest,
                                      "source": source})
+
+
+def _not_fopdt(plant) -> str | None:
+    """Why the tuning actions cannot run for ``plant`` (an FOPDT with theta > 0), or None."""
+    try:
+        _fopdt_of(plant)
+    except ValueError as exc:
+        return str(exc).removeprefix("plant: ")
+    return None
 
 
 def _fopdt_of(plant) -> tuple[float, float, float]:

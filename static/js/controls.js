@@ -445,7 +445,10 @@ export class Controls {
     for (const btn of document.querySelectorAll("#controller-actions button")) {
       // One action at a time: the server refuses a second while the first runs. An action that
       // failed for these plant and controller settings stays off, with the reason, until they change.
-      const why = this.refused[this.actionKey(btn.dataset.action)];
+      // One that cannot apply to this plant (Action.needs) is off from the start, re-asked on
+      // every state (a new plant or parameter).
+      const declared = (state.controller_info?.actions ?? []).find((a) => a.name === btn.dataset.action);
+      const why = declared?.unavailable ?? this.refused[this.actionKey(btn.dataset.action)];
       btn.disabled = !!locks?.actions || !!state.action || !!why;
       const reason = document.getElementById(`action-reason-${btn.dataset.action}`);
       if (reason) {

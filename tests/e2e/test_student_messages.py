@@ -54,30 +54,38 @@ def test_a_divergence_is_said_beside_run_and_goes_with_clear(lab_page):
     assert not rec.errors, rec.errors
 
 
-def test_an_action_that_cannot_run_says_why_in_its_panel_and_stays_off(lab_page):
+def test_an_action_that_cannot_apply_to_the_plant_is_off_from_the_start_with_the_reason(lab_page):
+    """Action.needs: "Tune from FOPDT" on the DC motor is off before anyone presses it, says
+    why beside it, comes back on the FOPDT, and goes off again when the FOPDT's dead time is 0
+    (Table 3-1 scales with theta/tau)."""
     page, rec = lab_page
     page.get_by_role("combobox", name="Controller", exact=True).select_option("pi2")
     page.wait_for_function("() => window.VCL.app.state.controller === 'pi2'")
     tune = button(page, "Tune from FOPDT")
-    tune.click()  # the DC motor is no FOPDT: the action cannot run
-    text = page.locator("#action-text")
-    wait_until(lambda: "could not run" in text.inner_text(), what="the failure in the panel")
-    assert "started" not in text.inner_text()
-    assert not page.locator("#action-progress").is_visible(), "a full bar for a failure"
-    wait_until(tune.is_disabled, what="the action turned off")
+    wait_until(tune.is_disabled, what="the action off on the DC motor, before any press")
     reason = page.locator("#action-reason-tune_fopdt")
     assert reason.is_visible() and "Not available" in reason.inner_text()
+    assert "the fopdt plant" in reason.inner_text()
     assert tune.get_attribute("aria-describedby") == "action-reason-tune_fopdt"
+    assert button(page, "Optimise ITAE").is_disabled()
+    assert not page.locator("#action-status").is_visible()  # nothing started, nothing failed
 
-    # another plant: the action is offered again and the stale message is gone
+    # another plant: the action is offered again, and it runs
     page.get_by_role("combobox", name="Plant", exact=True).select_option("fopdt")
     dialog = page.get_by_role("dialog")
     if dialog.count() and dialog.is_visible():
         button(page, "Swap without export").click()
     page.wait_for_function("() => window.VCL.app.state.plant === 'fopdt'")
     wait_until(tune.is_enabled, what="the action offered again")
-    assert not page.locator("#action-status").is_visible()
+    assert not reason.is_visible()
     tune.click()
+    text = page.locator("#action-text")
     wait_until(lambda: "Applied" in text.inner_text(), what="the tuning result")
     assert state(page, "controller") == "pi2"
+
+    # a plant parameter that makes it inapplicable: off again, with that reason
+    page.evaluate("""() => window.VCL.send({type: "set_params", target: "plant",
+                                            values: {theta: 0}})""")
+    wait_until(tune.is_disabled, what="the action off at theta = 0")
+    assert "dead time > 0" in reason.inner_text()
     assert not rec.errors, rec.errors
