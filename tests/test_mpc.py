@@ -174,4 +174,5 @@ def test_bounds_that_are_not_active_give_the_unconstrained_law():
                                             start=2))
         sim.advance(8000)
         runs.append(sim.history.table()[1])
-    assert np.array_equal(runs[0], runs[1], equal_nan=True)  # r, e are empty in Manual
+    # The same law (K T v against KT v: rounding apart); r, e are empty in Manual.
+    np.testing.assert_allclose(runs[0], runs[1], rtol=1e-12, atol=1e-12, equal_nan=True)
