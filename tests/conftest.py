@@ -85,7 +85,7 @@ class LabClient:
     """
 
     def __init__(self, base_url: str, session: str | None = None, lab: str | None = None,
-                 name: str | None = None) -> None:
+                 name: str | None = None, **hello_fields: Any) -> None:
         self.url = base_url.replace("http://", "ws://", 1) + "/ws"
         self._stack = contextlib.ExitStack()
         self.ws = self._stack.enter_context(connect(self.url, max_size=None, open_timeout=10))
@@ -95,6 +95,7 @@ class LabClient:
             hello["lab"] = lab  # a lab of `vcl serve --labs DIR`
         if name is not None:
             hello["name"] = name
+        hello.update(hello_fields)  # instructor=TOKEN, follow=CODE
         self.send(hello)
         self.welcome = self.wait("welcome")
         self.session: str = self.welcome["session"]

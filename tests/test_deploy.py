@@ -133,3 +133,38 @@ def test_vcl_serve_workers_runs_two_behind_haproxy_and_restarts_one_that_dies(re
             proc.send_signal(signal.SIGTERM)
             proc.wait(30)
         assert proc.returncode == 0
+
+
+def test_a_lecture_is_followed_and_forked_from_another_server(redis_url):
+    """The instructor broadcasts on one server; a student whose page reached the other follows
+    it live (the same frames), the instructor counts that follower, and the student's Fork
+    there starts from the lecture's latest checkpoint."""
+    token = "lecture-token-for-the-test"
+    args, env = ["--redis", redis_url], {"VCL_INSTRUCTOR_TOKEN": token}
+    with launch(args=args, env=env) as a, launch(args=args, env=env) as b:
+        teacher = LabClient(a.url, instructor=token)
+        teacher.request({"type": "set_setpoint", "value": 4.0})
+        teacher.request({"type": "set_mode", "mode": "auto"})
+        code = teacher.request({"type": "broadcast", "on": True}, kind="broadcast")["code"]
+        teacher.request({"type": "run"})
+        teacher.collect(2.0)  # a checkpoint and a registration of the lecture
+        student = LabClient(b.url, follow=code)
+        assert student.welcome["following"] == code
+        assert student.welcome["session"] == f"lecture-{code}"  # never the instructor's id
+        student.collect(1.5)
+        teacher.collect(0.5)  # what the instructor's page got meanwhile
+        seen = {f["t"]: f["rows"] for f in student.frames()}
+        sent = {f["t"]: f["rows"] for f in teacher.frames()}
+        common = sorted(set(seen) & set(sent))
+        assert len(common) > 10, "the follower on the other server got none of the frames"
+        assert all(seen[t] == sent[t] for t in common)
+        counted = [m for m in teacher.messages if m["type"] == "broadcast" and m["followers"]]
+        if not counted:  # the instructor hears of the follower at the next round (1 s)
+            counted = [teacher.wait("broadcast", timeout=5, where=lambda m: m["followers"])]
+        assert counted[-1]["followers"] == 1
+        fork = student.request({"type": "fork"}, kind="welcome")
+        assert fork["forked"] and fork["session"] != teacher.session
+        assert fork["state"]["mode"] == "auto"
+        assert fork["state"]["t"] > 1.0  # from the checkpoint, not from the start
+        teacher.close()
+        student.close()

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 from .. import messages as msgs
 from ..history import History
 from .checkpoint import capture, encode_block, restore
+from .fanout import Fanout
 from .session import Session
 from .store import SessionStore
 
@@ -37,6 +38,8 @@ class Keeper:
         #: Per session id: the history it saved into (a Clear makes a new one) and its rows.
         self._saved: dict[str, tuple[History, int]] = {}
         self._task: asyncio.Task[None] | None = None
+        #: Lectures followed from other workers (`vcl.sessions.fanout`).
+        self.fanout = Fanout(manager, store)
 
     def start(self) -> None:
         self._task = asyncio.get_running_loop().create_task(self._run())
@@ -44,6 +47,7 @@ class Keeper:
     async def close(self) -> None:
         if self._task is not None:
             self._task.cancel()
+        await self.fanout.close()
         await self.store.close()
 
     async def _run(self) -> None:
@@ -51,6 +55,10 @@ class Keeper:
         while True:
             await asyncio.sleep(every)
             await self.save_all()
+            try:
+                await self.fanout.round()
+            except Exception:  # noqa: BLE001 - Redis away: the lectures' own workers go on
+                log.warning("lectures could not be registered in Redis", exc_info=True)
 
     async def save_all(self) -> None:
         """One checkpoint of every session (what changed since the last).

@@ -63,6 +63,10 @@ class Lecture:
         self.session = session or owner
         self.session.audiences.append(self)
         self.followers: list[Put] = []
+        #: Followers on other workers (counted in Redis, `vcl.sessions.fanout`).
+        self.remote_followers = 0
+        #: A mirror of another worker's lecture (`vcl.sessions.fanout.Fanout.mirror`).
+        self.remote = False
 
     def show(self, session: Session) -> None:
         """Show ``session`` instead: the followers get its state and whole history now."""
@@ -105,7 +109,9 @@ class Lecture:
                             lab=s.lab.summary(None), following=self.code)
 
     def status(self) -> msgs.BroadcastState:
-        return msgs.BroadcastState(on=True, code=self.code, followers=len(self.followers),
+        here = sum(1 for f in self.followers if not getattr(f, "remote", False))
+        return msgs.BroadcastState(on=True, code=self.code,
+                                   followers=here + self.remote_followers,
                                    url=f"/lecture/{self.code}/")
 
     def tell_owner(self) -> None:

@@ -213,7 +213,20 @@ class SessionManager:
             lecture = Lecture(new_code(self.lectures), session)
             self.lectures[lecture.code] = lecture
             log.info("session %s broadcasts as lecture %s", session.tag, lecture.code)
+            if self.keeper is not None:  # followed from every worker
+                self.keeper.fanout.publish(lecture)
         return lecture
+
+    async def remote_lecture(self, code: str) -> Lecture | None:
+        """Lecture ``code`` of another worker, mirrored here (with ``--redis``), or None."""
+        return await self.keeper.fanout.mirror(code) if self.keeper is not None else None
+
+    async def fork_lecture(self, lecture: Lecture) -> Session:
+        """A follower's Fork: a private session from what the lecture shows now (a mirrored
+        lecture's latest checkpoint)."""
+        if lecture.remote and self.keeper is not None:
+            await self.keeper.fanout.refresh(lecture)
+        return self.fork(lecture.session)
 
     def watch(self, owner: Session, student: Session) -> Lecture:
         """A read-only view of a student's session for the instructor (a lecture of its own)."""

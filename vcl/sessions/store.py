@@ -67,9 +67,9 @@ class SessionStore:
         self.worker = worker or worker_name()
         self._save = self.redis.register_script(_SAVE)
 
-    @staticmethod
-    def _keys(sid: str) -> tuple[str, str, str]:
-        h = hashlib.sha256(sid.encode()).hexdigest()[:32]
+    @classmethod
+    def _keys(cls, sid: str) -> tuple[str, str, str]:
+        h = cls.key_of(sid)
         return f"vcl:s:{h}:owner", f"vcl:s:{h}:cp", f"vcl:s:{h}:rows"
 
     async def ping(self) -> None:
@@ -95,9 +95,39 @@ class SessionStore:
 
     async def load(self, sid: str) -> tuple[Checkpoint, list[tuple[Block, np.ndarray]]] | None:
         """The session's checkpoint and history, or None when Redis holds none."""
-        _, cp_key, rows_key = self._keys(sid)
+        return await self.load_by_key(self.key_of(sid))
+
+    # -- lectures: a broadcast followed from other workers and hosts ----------------------------
+    @staticmethod
+    def key_of(sid: str) -> str:
+        """The hash a session's keys hold instead of its id."""
+        return hashlib.sha256(sid.encode()).hexdigest()[:32]
+
+    @staticmethod
+    def _lecture(code: str) -> tuple[str, str, str]:
+        return f"vcl:lecture:{code}", f"vcl:lecture:{code}:followers", f"vcl:lecture:{code}:live"
+
+    async def register_lecture(self, code: str, sid: str) -> None:
+        """Say that lecture ``code`` runs here and shows session ``sid`` (refreshed each round:
+        it expires when this worker stops)."""
+        key, followers, _ = self._lecture(code)
+        await self.redis.set(key, self.key_of(sid), ex=max(self.ttl // 10, 10))
+
+    async def end_lecture(self, code: str) -> None:
+        key, followers, _ = self._lecture(code)
+        await self.redis.delete(key, followers)
+
+    async def lecture_source(self, code: str) -> str | None:
+        """The key hash of the session lecture ``code`` shows, or None (no such lecture)."""
+        value = await self.redis.get(self._lecture(code)[0])
+        return value.decode() if value is not None else None
+
+    async def load_by_key(self, key: str
+                          ) -> tuple[Checkpoint, list[tuple[Block, np.ndarray]]] | None:
+        """`load` by the hash the keys hold (a lecture gives that, never the id)."""
         async with self.redis.pipeline(transaction=True) as pipe:
-            raw, blocks = await pipe.get(cp_key).lrange(rows_key, 0, -1).execute()
+            raw, blocks = await pipe.get(f"vcl:s:{key}:cp").lrange(f"vcl:s:{key}:rows", 0,
+                                                                    -1).execute()
         if raw is None:
             return None
         cp = Checkpoint.model_validate_json(raw)
@@ -106,6 +136,24 @@ class SessionStore:
         if sum(b.rows for b, _ in decoded) != cp.rows:
             raise ValueError("the stored history does not match its checkpoint")
         return cp, decoded
+
+    async def publish(self, code: str, payload: bytes) -> None:
+        await self.redis.publish(self._lecture(code)[2], payload)
+
+    def subscriber(self, code: str) -> tuple[aioredis.client.PubSub, str]:
+        """A pub/sub connection and the channel of lecture ``code``'s live messages."""
+        return self.redis.pubsub(ignore_subscribe_messages=True), self._lecture(code)[2]
+
+    async def set_followers(self, code: str, n: int) -> None:
+        """This worker's followers of lecture ``code`` (the instructor sees the sum)."""
+        _, followers, _ = self._lecture(code)
+        await self.redis.hset(followers, self.worker, n)
+        await self.redis.expire(followers, max(self.ttl // 10, 10))
+
+    async def remote_followers(self, code: str) -> int:
+        """Followers of lecture ``code`` on the other workers."""
+        counts = await self.redis.hgetall(self._lecture(code)[1])
+        return sum(int(v) for k, v in counts.items() if k.decode() != self.worker)
 
     async def delete(self, sid: str) -> None:
         """Forget the session (its student left: the grace period ended on its owner)."""

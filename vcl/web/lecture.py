@@ -21,7 +21,7 @@ READ_ONLY = ("this page follows the lecture, read-only: Fork makes a copy of you
 async def follow(conn: Connection, manager: SessionManager, catalog: dict[str, Any],
                  code: str) -> Session | None:
     """Follow lecture ``code`` until the client forks (its new session) or leaves (None)."""
-    lecture = manager.lectures.get(code)
+    lecture = manager.lectures.get(code) or await manager.remote_lecture(code)
     if lecture is None:
         conn.send(msgs.Error(field="follow", message=f"there is no lecture {code} (it may have "
                              "ended; check the code on the instructor's screen)",
@@ -50,7 +50,7 @@ async def follow(conn: Connection, manager: SessionManager, catalog: dict[str, A
                     conn.error("type", "the lecture has ended: there is nothing to fork", "fork")
                     continue
                 try:
-                    session = manager.fork(lecture.session)
+                    session = await manager.fork_lecture(lecture)
                 except SessionLimit as exc:
                     conn.error("session", str(exc), "fork")
                     continue
