@@ -374,3 +374,23 @@ def test_fast_step_is_the_law_on_every_row():
             worst = max(worst, np.max(np.abs(u - u_fast)) / scale,
                         np.max(np.abs(m - F.pack(mem))) / scale)
     assert worst < 1e-12
+
+
+def test_printed_incremental_estimator_telescopes():
+    """(4-91) as printed: d̂(k) = d̂(k-1) + Ld [Δy - C Δx̂] sums to d̂(0) + Ld [y(k-1) - y(-1)
+    - C (x̂(k-1) - x̂(-1))], a plain observer (DESIGN.md section 4); the B.2 code's form
+    integrates the standard innovation and does not."""
+    C = np.eye(3)
+    Ld = 0.1 * np.eye(3)
+    rng = np.random.default_rng(3)
+    for form, telescopes in (("printed", True), ("code", False)):
+        law = Law(Model(A_CSTR, B_CSTR, C), Variant.of_row(3), 10, 3,
+                  Weights.of([10, 0, 1], [0.5, 0.5], [10, 0, 1]), Lx=0.2 * C, Ld=Ld,
+                  Lp=0.03 * C, estimator_form=form)
+        mem = law.memory(np.zeros(3), np.zeros(2), np.zeros(3))
+        y0, x0, d0 = mem.y1.copy(), mem.x.copy(), mem.d.copy()
+        for _ in range(15):
+            law.step(mem, rng.normal(size=3), np.zeros(3), np.zeros((10, 3)))
+        # After the steps, mem.d = d̂(k) was formed from y(k-1) = mem.y2 and x̂(k-1) = mem.x1.
+        closed = d0 + Ld @ (mem.y2 - y0 - C @ (mem.x1 - x0))
+        assert np.allclose(mem.d, closed, atol=1e-12) == telescopes
