@@ -3,8 +3,9 @@ headless Chromium. ``python -m vcl.bench_swarm [--n 10,50,100] [--browser N] [--
 
 Engine: for each number of robots, the time to build the flocking law and compile the RK4 step
 (the whole period is one flat CasADi program), the time to warm every chunk shape, and the
-real-time factor of one session at dt = 1 ms (simulated seconds per wall-clock second, after a
-first simulated second), with the default smooth avoidance (every pair) and without avoidance.
+real-time factor of one session at dt = 1 ms (simulated seconds per wall-clock second, and per
+CPU second of the process, which a loaded machine does not change much), after a first simulated
+second, with the default smooth avoidance (every pair) and without avoidance.
 
 Browser: the real page on a real server, the swarm of N robots on a grid in Manual (frames come
 at the server's 20 a second whatever the real-time factor; the arena redraws every robot, zone,
@@ -38,6 +39,8 @@ class EngineFigure:
     build_s: float
     warm_s: float
     realtime: float
+    #: Simulated seconds per CPU second of this process: what a core to itself would give.
+    realtime_cpu: float
     instructions_per_step: int
     max_rss_mib: float
 
@@ -55,11 +58,12 @@ def engine_figure(n: int, avoid: int, seconds: float = 3.0) -> EngineFigure:
     sim.prepare()
     t2 = time.perf_counter()
     sim.advance(1000)
-    t3 = time.perf_counter()
+    t3, c3 = time.perf_counter(), time.process_time()
     sim.advance(round(seconds * 1000))
-    t4 = time.perf_counter()
+    t4, c4 = time.perf_counter(), time.process_time()
     return EngineFigure(n, avoid, round(t1 - t0, 2), round(t2 - t1, 2),
-                        round(seconds / (t4 - t3), 2), int(prog.step.n_instructions()),
+                        round(seconds / (t4 - t3), 2), round(seconds / (c4 - c3), 2),
+                        int(prog.step.n_instructions()),
                         round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024))
 
 
@@ -154,7 +158,8 @@ def main(argv: list[str] | None = None) -> int:
             if not args.json:
                 print(f"N = {n:3d}, avoid {avoid}: build {fig.build_s:6.1f} s, warm "
                       f"{fig.warm_s:6.1f} s, {fig.instructions_per_step:7d} instructions/step, "
-                      f"{fig.realtime:6.2f}x real time, max RSS {fig.max_rss_mib:.0f} MiB",
+                      f"{fig.realtime:6.2f}x real time ({fig.realtime_cpu:.2f}x per CPU second), "
+                      f"max RSS {fig.max_rss_mib:.0f} MiB",
                       flush=True)
     if args.browser:
         fig = arena_figure(args.browser, tab=args.tab)
