@@ -18,12 +18,15 @@ import contextlib
 import logging
 from typing import TYPE_CHECKING
 
+from .. import messages as msgs
+from ..protocol import dumps
 from .checkpoint import restore
 from .lecture import Lecture
 from .session import Session
 from .store import SessionStore
 
 if TYPE_CHECKING:
+    from ..engine import Simulation
     from .manager import SessionManager
 
 __all__ = ["Fanout", "Publisher"]
@@ -70,6 +73,8 @@ class Fanout:
         self._published: dict[str, tuple[Lecture, Publisher]] = {}
         self._mirrors: dict[str, tuple[Lecture, asyncio.Task[None]]] = {}
         self._reported: dict[str, int] = {}
+        #: The session key each mirror was made from (a presented student's, after `show`).
+        self._keys: dict[str, str] = {}
 
     # -- the lecture's own worker -------------------------------------------------------------
     def publish(self, lecture: Lecture) -> None:
@@ -95,7 +100,18 @@ class Fanout:
             if remote != lecture.remote_followers:
                 lecture.remote_followers = remote
                 lecture.tell_owner()
-        for code, (lecture, _) in list(self._mirrors.items()):
+        for code, (lecture, task) in list(self._mirrors.items()):
+            key = await self.store.lecture_source(code)
+            if key is None:  # its worker stopped without ending it (the key expired)
+                notice = msgs.Notice(message="the lecture's server has stopped: what you see "
+                                     "stays, but it no longer follows the instructor",
+                                     reason="lecture_ended")
+                for put in list(lecture.followers):
+                    put(dumps(notice), False)
+                task.cancel()
+                continue
+            if key != self._keys.get(code):  # the instructor presents another session
+                await self.refresh(lecture)
             n = len(lecture.followers)
             if self._reported.get(code) != n:
                 await self.store.set_followers(code, n)
@@ -114,6 +130,7 @@ class Fanout:
             return None
         if code in self._mirrors:  # another follower made it meanwhile
             return self._mirrors[code][0]
+        self._keys[code] = key
         m = self.manager
         session = Session(f"lecture-{code}", sim, m, tag=f"lecture {code}", lab=m.default_lab)
         lecture = Lecture(code, session)
@@ -125,13 +142,15 @@ class Fanout:
         return lecture
 
     async def refresh(self, lecture: Lecture) -> None:
-        """The mirrored session brought to the lecture's latest checkpoint (before a Fork)."""
+        """The mirrored session brought to the lecture's latest checkpoint (before a Fork, or
+        when the lecture shows another session)."""
         key = await self.store.lecture_source(lecture.code)
         sim = await self._load(key) if key is not None else None
         if sim is not None:
             lecture.session.sim = sim
+            self._keys[lecture.code] = key  # type: ignore[assignment]
 
-    async def _load(self, key: str):  # -> Simulation | None
+    async def _load(self, key: str) -> Simulation | None:
         saved = await self.store.load_by_key(key)
         if saved is None:
             return None
@@ -159,6 +178,8 @@ class Fanout:
             with contextlib.suppress(Exception):
                 await pubsub.aclose()
             self._mirrors.pop(lecture.code, None)
+            self._keys.pop(lecture.code, None)
+            self._reported.pop(lecture.code, None)
             if self.manager.lectures.get(lecture.code) is lecture:
                 del self.manager.lectures[lecture.code]
             lecture.detach()
