@@ -48,7 +48,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     )
     add_configuration_options(
         p, mode_help="Manual (open loop) or Auto (closed loop); default manual",
-        bias_help="controller bias = the manual output (default 0)")
+        bias_help="controller bias = the manual output (default: the plant's u0, 0 for "
+        "most plants; the CSTR starts at Tc = 300 K, F = 0.1 m³/min)")
     p.add_argument("--setpoint", action="append", default=[], metavar="[PV@]SIGNAL",
                    help="set-point signal (used in Auto)")
     p.add_argument("--mv", action="append", default=[], metavar="[MV@]SIGNAL",
