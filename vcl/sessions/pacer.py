@@ -162,8 +162,10 @@ class Pacer:
         try:
             if not s.sim.controller.sampled or s.sim.mode != "auto":
                 return s.sim.advance(n)
-            end = s.sim.k + n
+            start, end, epoch = s.sim.k, s.sim.k + n, s.epoch
             while s.sim.k < end and self.halt is None and not s.closed:
+                if s.epoch != epoch or s.sim.k < start:
+                    break  # a Clear (or a new plant) while a sample computed: a new run
                 if s.sim.sample_due():
                     await self._sample()
                     continue
