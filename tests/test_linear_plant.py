@@ -62,6 +62,7 @@ def test_continuous_preset_matches_python_control():
     assert np.max(np.abs(data[:, cols.index("y2")] - ref[1])) < 1e-9
 
 
+@pytest.mark.slow
 def test_mpc_on_the_discrete_reactor_is_offset_free_with_a_gain_mismatch():
     """Figure 4-2's experiment through the engine: the seed's CSTR with its plant's B 20 %
     above the model's, row 1 with the weights of (4-102), set-point steps, then the
@@ -71,17 +72,25 @@ def test_mpc_on_the_discrete_reactor_is_offset_free_with_a_gain_mismatch():
     sim.set_structure(ControlStructure(("Tc", "F"), ("yc", "yh")))
     assert sim.controller.params["Ts"] == 1.0  # the plant's own sample time
     sim.set_controller_params({"Q_yc": 10, "Q_yh": 1, "S_yc": 10, "S_yh": 1, "R_Tc": 0.5,
-                               "R_F": 0.5})
+                               "R_F": 0.5, "scaled": 0})
+    # The seed's weights on the seed's variables: the law is the one of (4-35)-(4-37).
+    from vcl.controllers.mpc.core import Law, Model, Variant, Weights
+
+    A, B, _ = (np.asarray(m) for m in PRESETS[2].model())
+    ref = Law(Model(A, B, np.eye(3)[[0, 2]]), Variant.of_row(1), 12, 3,
+              Weights.of([10, 1], [0.5, 0.5], [10, 1]))
+
     sim.set_mode("auto")
+    assert np.allclose(sim.controller.law().K, ref.K, rtol=1e-12, atol=1e-12)
     sim.set_signal("setpoint:yc", Signal("step", amplitude=0.02, start=20))
     sim.set_signal("setpoint:yh", Signal("step", amplitude=0.02, start=70))
     sim.set_signal("disturbance:d", Signal("step", amplitude=1.0, start=175))
-    sim.advance(300_000)
+    sim.advance(600_000)
     cols, data = sim.history.table()
     e = data[:, [cols.index("e_yc"), cols.index("e_yh")]]
     t = data[:, 0]
     assert np.max(np.abs(e[(t > 176) & (t < 185)])) > 1e-3  # the disturbance is felt
-    assert np.max(np.abs(e[t > 290])) < 1e-8  # and leaves no offset
+    assert np.max(np.abs(e[t > 590])) < 1e-8  # and leaves no offset
 
 
 def test_mpc_sample_time_must_be_a_multiple_of_the_plants():

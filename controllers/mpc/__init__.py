@@ -70,12 +70,16 @@ mismatch is real, and only the offset-free variants remove its offset.
 ### Weights and bounds
 
 One Q, S, W per CV and one R per MV; a CV with Q = S = W = 0 is left uncontrolled (the seed's
-reactor temperature). Bounds: hard on each MV ($u_{min}$, $u_{max}$) and its rate per sample
-($\Delta u_{max}$); soft on each CV ($y_{min}$, $y_{max}$, exceeded only at the price ρ per unit
-squared). Values at ±1e6 mean no bound. With bounds the sample is a QP solved by the chosen solver
-(daqp by default); without, it is the closed-form law. When a bound is active the notes say which
-one and at which move; a QP that cannot be solved is said in plain words and the last feasible
-move is held.
+reactor temperature). With **scaled weights** on (the default) they act on the variables divided
+by the spans of their declared ranges, so that 1 means as much on a concentration as on a
+temperature; off, on the variables as they are, as the seed's weights do.
+
+Bounds: hard on each MV ($u_{min}$, $u_{max}$) and its rate per sample ($\Delta u_{max}$);
+soft on each CV ($y_{min}$, $y_{max}$, exceeded only at the price ρ per unit squared). Values at
+±1e6 mean no bound. With bounds the sample is a QP solved by the chosen solver (daqp by
+default), unless the closed-form law's moves already meet every bound; without, it is the
+closed-form law. When a bound is active the notes say which one and at which move; a QP that
+cannot be solved is said in plain words and the last feasible move is held.
 
 ### Taking over
 
@@ -142,6 +146,9 @@ class MPC(Controller):
                   "constrained sample", kind="int", choices=SOLVER_NAMES),
         Parameter("rho", "ρ", "", 1e4, 1e-3, 1e9, "Price of exceeding a soft output bound",
                   log=True),
+        Parameter("scaled", "scaled weights", "", 1, 0, 1, "Weights act on the variables "
+                  "divided by their declared ranges' spans (off: on the variables as they are, "
+                  "as the seed's weights do)", kind="bool"),
     )
 
     # ------------------------------------------------------------------ parameters
@@ -278,6 +285,8 @@ class MPC(Controller):
         p, st = self.params, self.structure
         ys = np.array([self._span(self.plant.outputs, c) for c in st.cvs]) ** -2
         us = np.array([self._span(self.plant.inputs, m) for m in st.mvs]) ** -2
+        if not p["scaled"]:
+            ys, us = np.ones_like(ys), np.ones_like(us)
         return Weights.of(ys * [p[f"Q_{c}"] for c in st.cvs], us * [p[f"R_{m}"] for m in st.mvs],
                           ys * [p[f"S_{c}"] for c in st.cvs], ys * [p[f"W_{c}"] for c in st.cvs])
 
@@ -291,7 +300,8 @@ class MPC(Controller):
         """The law of the present parameters and model (rebuilt when a weight or a gain
         changed: live, some milliseconds)."""
         p = self.params
-        keys = [k for k in p if k[:2] in ("Q_", "R_", "S_", "W_")] + ["lx", "ld", "lp"]
+        keys = [k for k in p if k[:2] in ("Q_", "R_", "S_", "W_")] + ["lx", "ld", "lp",
+                                                                          "scaled"]
         key = tuple(p[k] for k in keys)
         if self._law is None or key != self._law_key:
             C = self._model.C
