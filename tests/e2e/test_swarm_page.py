@@ -10,13 +10,16 @@ from tests.e2e._page import button, state, wait_until
 pytestmark = pytest.mark.e2e
 
 
+ROBOTS_JS = (
+    "() => [...document.querySelectorAll('svg.swarm g.robot')].map(g => ({"
+    " i: +g.dataset.robot, shown: g.getAttribute('display') !== 'none',"
+    " m: g.transform.baseVal.consolidate()?.matrix }))"
+    ".map(r => ({i: r.i, shown: r.shown, x: r.m && r.m.e, y: r.m && r.m.f,"
+    " a: r.m && Math.atan2(r.m.b, r.m.a)}))")
+
+
 def _robots(page) -> list[dict]:
-    return page.evaluate(
-        "() => [...document.querySelectorAll('svg.swarm g.robot')].map(g => ({"
-        " i: +g.dataset.robot, shown: g.getAttribute('display') !== 'none',"
-        " m: g.transform.baseVal.consolidate()?.matrix }))"
-        ".map(r => ({i: r.i, shown: r.shown, x: r.m && r.m.e, y: r.m && r.m.f,"
-        " a: r.m && Math.atan2(r.m.b, r.m.a)}))")
+    return page.evaluate(ROBOTS_JS)
 
 
 def test_the_swarm_is_drawn_and_follows_the_server(lab_page):
@@ -37,9 +40,12 @@ def test_the_swarm_is_drawn_and_follows_the_server(lab_page):
     # The drawing agrees with the server's latest poses, headings included.
     wait_until(lambda: page.evaluate("() => !!document.querySelector('svg.swarm .virtual-leader')"),
                what="the virtual leader is drawn in Auto")
-    values = page.evaluate("() => window.VCL.app.animation.values")
-    robots = wait_until(lambda: (r := _robots(page)) and all(b["shown"] for b in r) and r,
-                        what="three robots drawn")
+    wait_until(lambda: (r := _robots(page)) and all(b["shown"] for b in r), what="robots drawn")
+    # The values and the drawing read in one go (a late frame may still arrive after Stop).
+    values, robots, occupied = page.evaluate(
+        "() => [Object.assign({}, window.VCL.app.animation.values), (" + ROBOTS_JS + ")(),"
+        " [...document.querySelectorAll('svg.swarm .zone-R')]"
+        ".map(z => z.dataset.occupied === 'true')]")
     # Pixels per metre and the arena's origin from robots 1 and 2; robot 3 must then fall
     # where its pose puts it (x to the right, y up), heading included.
     (a, b) = robots[0], robots[1]
@@ -54,8 +60,6 @@ def test_the_swarm_is_drawn_and_follows_the_server(lab_page):
         assert abs(d) < 0.01
     # The R zones are tinted exactly for the robots with another within R.
     R = state(page, "controller_params.R")
-    occupied = page.evaluate("() => [...document.querySelectorAll('svg.swarm .zone-R')]"
-                             ".map(z => z.dataset.occupied === 'true')")
     pos = [(values[f"x1_{i}"], values[f"x2_{i}"]) for i in (1, 2, 3)]
     near = [any(((p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2) ** 0.5 < R
                 for q in pos if q is not p) for p in pos]
