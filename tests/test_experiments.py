@@ -132,6 +132,14 @@ def test_p_only_under_the_supply_limit():
     assert "set point of 0.1 rad" in text
 
 
+def test_experiment_2_names_the_tracking_option_as_the_page_labels_it():
+    from vcl.docs_render import experiments_dir
+
+    page = (experiments_dir().parent / "partials" / "interaction.html").read_text("utf-8")
+    label = "Set point tracks PV in Manual"
+    assert f">{label}</label>" in page and f"**{label}**" in _text("02_p_only")
+
+
 # -- Experiments 10 and 11: FOPDT loops with dead time, from an independent simulator ------------
 # tests/_delay_loop.py integrates the delay-differential loop by the method of steps (scipy's
 # DOP853 on each dead-time interval); the tunings are computed here by hand from Table 3-1 and the

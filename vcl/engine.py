@@ -221,6 +221,10 @@ class Simulation:
         self.signals: dict[str, Signal] = {}
         self.bias: dict[str, float] = {}
         self.k = 0  # steps taken since Clear; the time is k * dt, never a running sum
+        #: In Manual the set point tracks the PV (as industrial controllers do): a student's
+        #: closing of the loop (``set_mode("auto", track=True)``) sets each constant set point
+        #: to its PV, so the loop starts at e = 0.
+        self.track_setpoint = True
         self._wiring: Wiring | None = None
         self._params_cache: tuple | None = None
         #: Changes made during the run, (t, text): the export lists them (values at a time).
@@ -703,8 +707,13 @@ class Simulation:
         elif len(self.events) == MAX_EVENTS:
             self.events.append((self.t, "further changes are not listed"))
 
-    def set_mode(self, mode: Mode) -> None:
-        """Switch Manual/Auto bumplessly (seed 2.3.3)."""
+    def set_mode(self, mode: Mode, track: bool = False) -> None:
+        """Switch Manual/Auto bumplessly (seed 2.3.3).
+
+        ``track``: a student closing the loop; with `track_setpoint` on, each constant set
+        point becomes its PV first (e = 0 at the switch). Configuration (a lab file, a
+        checkpoint, ``vcl run``, tests) closes the loop on the set points it gave.
+        """
         if mode not in ("manual", "auto"):
             raise ConfigError("mode", f"unknown mode {mode!r} (manual or auto)")
         if mode == self.mode:
@@ -713,6 +722,8 @@ class Simulation:
         sig = self.controller_signals()
         if mode == "auto":
             self.mode = "auto"
+            if track and self.track_setpoint:
+                self._track(sig)
             self._take_over(sig)
         else:
             u, _ = self.probe()
@@ -722,6 +733,22 @@ class Simulation:
                 self.bias[mv.name] = float(u[m] - self.signals[f"mv:{mv.name}"](self.t))
             self.u_hold = u.copy()
         self.history.columns_changed(self.columns())
+
+    def set_setpoint_tracking(self, on: bool) -> None:
+        """Whether closing the loop starts from set points equal to the PVs (on by default)."""
+        self.track_setpoint = bool(on)
+        self._log(f"set point tracks the PV in Manual: {'on' if on else 'off'}")
+
+    def _track(self, sig: Signals) -> None:
+        """Set each constant set point to its PV now (a shaped one, a step or a square wave the
+        student set up, is a programme and is kept)."""
+        for j, cv in enumerate(self.structure.cvs):
+            target = f"setpoint:{cv}"
+            if self.signals[target].kind == "constant":
+                y = float(sig.y[j])
+                self.signals[target] = Signal(kind="constant", offset=y)
+                sig.r[j] = y
+                self._log(f"signal {target}: constant {y:.10g} (tracked the PV)")
 
     def _take_over(self, sig: Signals) -> None:
         """Initialise the controller so that its output equals the MVs applied now."""
@@ -1065,6 +1092,7 @@ class Simulation:
             "solver": self.settings.table.name,
             "dt": self.settings.dt,
             "t": self.t,
+            "setpoint_tracking": self.track_setpoint,
         }
 
 

@@ -73,6 +73,8 @@ class State(_Out):
     controller_info: dict[str, Any]
     preparing: str | None
     overruns: Overruns
+    #: Closing the loop sets each constant set point to its PV (on by default).
+    setpoint_tracking: bool = True
 
 
 class Welcome(_Out):

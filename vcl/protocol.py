@@ -91,6 +91,13 @@ class SetMode(_Msg):
     mode: Literal["manual", "auto"]
 
 
+class SetTracking(_Msg):
+    """Whether the set point tracks the PV in Manual (closing the loop starts at e = 0)."""
+
+    type: Literal["set_tracking"]
+    on: bool
+
+
 class SetPairing(_Msg):
     type: Literal["set_pairing"]
     pairing: list[tuple[str, str]] = Field(min_length=1, max_length=32)
@@ -214,6 +221,7 @@ Inbound = Annotated[
     | SetPlant
     | SetController
     | SetMode
+    | SetTracking
     | SetPairing
     | SetStructure
     | SetBias
@@ -268,8 +276,8 @@ def parse_inbound(raw: str | bytes) -> Any:
 
 _TAGS = {
     "hello", "run", "stop", "clear", "set_params", "set_plant", "set_controller", "set_mode",
-    "set_pairing", "set_structure", "set_bias", "set_signal", "set_setpoint", "set_speed",
-    "history", "analyse", "ping", "action", "broadcast", "fork", "show_tab",
+    "set_tracking", "set_pairing", "set_structure", "set_bias", "set_signal", "set_setpoint",
+    "set_speed", "history", "analyse", "ping", "action", "broadcast", "fork", "show_tab",
     "overview", "watch", "present",
 }
 

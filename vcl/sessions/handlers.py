@@ -59,6 +59,9 @@ async def handle(session: Session, msg: Any) -> None:
             await _on_set_controller(session, msg)
         case pm.SetMode():
             await _on_set_mode(session, msg)
+        case pm.SetTracking():
+            session.sim.set_setpoint_tracking(msg.on)
+            session.changed()
         case pm.SetPairing():
             await _on_set_pairing(session, msg)
         case pm.SetStructure():
@@ -193,7 +196,7 @@ async def _on_set_mode(session: Session, msg: Any) -> None:
     session.lab.rules.check_mode(msg.mode)
     if msg.mode != session.sim.mode:
         await prepared(session, "closing the loop" if msg.mode == "auto" else
-                             "opening the loop", lambda sim: sim.set_mode(msg.mode))
+                             "opening the loop", lambda sim: sim.set_mode(msg.mode, track=True))
     session.changed()
 
 async def _on_set_pairing(session: Session, msg: Any) -> None:
