@@ -89,22 +89,37 @@ export function initLecture(app) {
   });
 }
 
-/** The class overview (an "overview" message): each session, with Watch and Show to the class. */
+/**
+ * The class overview (an "overview" message): each session, with Watch and Show to the class.
+ * Rows are updated in place (keyed by the session's number), so a refresh every 3 s never takes
+ * the keyboard focus away from a button.
+ */
 function showOverview(app, msg, broadcasting) {
-  if (!$("class-list")) return;
+  const list = $("class-list");
+  if (!list) return;
   const rows = msg.sessions ?? [];
   $("class-empty").hidden = rows.length > 0;
-  $("class-list").replaceChildren(...rows.map((r) => {
+  const existing = Object.fromEntries([...list.children].map((li) => [li.dataset.ref, li]));
+  const keep = new Set();
+  rows.forEach((r, i) => {
+    keep.add(r.ref);
+    let li = existing[r.ref];
+    if (!li) {
+      li = el("li", { class: "class-row", dataset: { ref: r.ref } },
+        el("span", { class: "class-text" }),
+        el("button", { type: "button", class: "watch", onclick: () => app.send({ type: "watch", ref: r.ref }) }),
+        el("button", { type: "button", class: "present", onclick: () => app.send({ type: "present", ref: li.dataset.presented === "true" ? null : r.ref }) }));
+    }
     const who = r.student || `Anonymous #${r.ref}`;
     const checks = r.checks_total ? ` · ${r.checks_met ?? 0}/${r.checks_total} checks met` : "";
-    const text = `${who} · ${r.mode === "auto" ? "Auto" : "Manual"} · t = ${r.t.toFixed(1)} s${r.running ? "" : " (stopped)"}${checks}${r.connected ? "" : " · tab closed"}`;
-    return el("li", { class: "class-row", dataset: { ref: r.ref } },
-      el("span", { class: "class-text", text }),
-      el("button", { type: "button", text: `Watch ${who}`, onclick: () => app.send({ type: "watch", ref: r.ref }) }),
-      el("button", {
-        type: "button", disabled: !broadcasting && !r.presented, "aria-pressed": String(!!r.presented),
-        text: r.presented ? "Show my own run" : `Show ${who} to the class`,
-        onclick: () => app.send({ type: "present", ref: r.presented ? null : r.ref }),
-      }));
-  }));
+    li.querySelector(".class-text").textContent = `${who} · ${r.mode === "auto" ? "Auto" : "Manual"} · t = ${r.t.toFixed(1)} s${r.running ? "" : " (stopped)"}${checks}${r.connected ? "" : " · tab closed"}`;
+    li.querySelector(".watch").textContent = `Watch ${who}`;
+    const present = li.querySelector(".present");
+    present.textContent = r.presented ? "Show my own run" : `Show ${who} to the class`;
+    present.setAttribute("aria-pressed", String(!!r.presented));
+    present.disabled = !broadcasting && !r.presented;
+    li.dataset.presented = String(!!r.presented);
+    if (list.children[i] !== li) list.insertBefore(li, list.children[i] ?? null);
+  });
+  for (const [ref, li] of Object.entries(existing)) if (!keep.has(ref)) li.remove();
 }
