@@ -70,3 +70,21 @@ def test_the_recorded_derived_values_are_right():
     for k in range(200):
         ref = np.sin(ref + k)
     assert np.allclose(g, ref, atol=1e-12)
+
+
+def test_the_derived_outputs_are_traced_once_per_compile():
+    calls = []
+
+    class Counted(Heavy):
+        name = "counted"
+
+        def derive(self, t, x, u, d, p):
+            calls.append(1)
+            return super().derive(t, x, u, d, p)
+
+    plant = Counted({"heavy": 1})
+    ctrl = REG.controller("pid")(plant=plant,
+                                 structure=ControlStructure.from_pairs(plant.default_pairing()))
+    st = EngineSettings()
+    compile_program(plant, ctrl, (0,), (0,), auto=True, delayed=False, dt=st.dt, table=st.table)
+    assert len(calls) == 1  # the step's start only, not each of the four RK stages

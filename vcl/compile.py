@@ -423,7 +423,7 @@ def _build(
     bias = ca.SX.sym("bias", nmv)
     measured = [j for j, v in enumerate(plant.disturbances) if v.measured]
 
-    def stage_signals(i: int, zi: ca.SX) -> tuple[ca.SX, ...]:
+    def stage_signals(i: int, zi: ca.SX, recorded: bool = True) -> tuple[ca.SX, ...]:
         base = i * W
         r = S[base : base + ncv]
         um = S[base + ncv : base + ncv + nu]
@@ -453,11 +453,13 @@ def _build(
             # The controller's output is what is recorded as the MV; the plant sees it theta later.
             uplant = ud
         dx = _col(plant.f(ti, x, uplant, d, pp))
-        g = _col(plant.derive(ti, x, uplant, d, pp)) if lay.ng else ca.SX(0, 1)
+        # Only the step's start is recorded: the RK stages do not trace the derived outputs (a
+        # swarm's pairwise distances took a third of its build).
+        g = _col(plant.derive(ti, x, uplant, d, pp)) if lay.ng and recorded else ca.SX(0, 1)
         return ca.vertcat(dx, dxc), u, ca.vertcat(y, g)
 
     def rhs(i: int, zi: ca.SX) -> ca.SX:
-        return stage_signals(i, zi)[0]
+        return stage_signals(i, zi, recorded=False)[0]
 
     z_next, _ = explicit_rk_step(table, rhs, z, dt)
     _, u0, y0 = stage_signals(0, z)
