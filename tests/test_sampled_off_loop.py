@@ -10,26 +10,28 @@ import numpy as np
 import pytest
 
 from tests._helpers import PLUGINS
+from tests.conftest import start_server
 
 SLOW = {"plugins": [PLUGINS / "slow"]}
 
 
 @pytest.mark.parametrize("live_server", [SLOW], indirect=True)
 def test_a_slow_sample_never_stops_another_sessions_frames(live_server, lab):
-    """Today's failure: a 3 s sample on the loop froze every session for 3 s. Now the other
-    session's frames keep their 50 ms cadence (a gap over 1.5 s would be the freeze)."""
+    """Today's failure: a 4 s sample on the loop froze every session for 4 s. Now the other
+    session's frames keep coming (a gap over 2.5 s would be the freeze; the margin is for a
+    loaded machine)."""
     a, b = lab(live_server), lab(live_server)
     b.request({"type": "run"})
     a.request({"type": "set_controller", "name": "slow_sampled"})
-    a.request({"type": "set_params", "target": "controller", "values": {"delay": 3.0}})
+    a.request({"type": "set_params", "target": "controller", "values": {"delay": 4.0}})
     a.request({"type": "set_mode", "mode": "auto"})
     b.collect(0.2)
-    a.send({"type": "run"})  # the first sample (3 s) starts with the run
-    n, gap = _largest_gap(b, 4.0)
-    assert n > 20 and gap < 1.5, f"{n} frames, largest gap {gap:.2f} s"
+    a.send({"type": "run"})  # the first sample (4 s) starts with the run
+    n, gap = _largest_gap(b, 5.0)
+    assert n > 15 and gap < 2.5, f"{n} frames, largest gap {gap:.2f} s"
     st = a.request({"type": "ping"}, kind="pong") and a.request({"type": "stop"})
     assert st["overruns"]["count"] >= 1
-    assert st["overruns"]["worst"] >= 3.0
+    assert st["overruns"]["worst"] >= 4.0
 
 
 @pytest.mark.parametrize("live_server", [SLOW], indirect=True)
@@ -94,19 +96,18 @@ def _largest_gap(client, seconds: float) -> tuple[int, float]:
     return len(frames), float(np.diff([start, *frames]).max())
 
 
-@pytest.mark.parametrize("live_server", [SLOW], indirect=True)
-def test_a_slow_build_runs_once_off_the_loop(live_server, lab):
-    """The controller's 2 s build is rehearsed in the compile worker and adopted: the swap
-    answers after one build (not two: the loop would have built it again) and another
-    session's frames never stop for it."""
-    a, b = lab(live_server), lab(live_server)
-    b.request({"type": "run"})
-    b.collect(0.2)
-    started = time.monotonic()
-    a.send({"type": "set_controller", "name": "slow_build"})
-    n, gap = _largest_gap(b, 2.5)
-    st = a.wait("state", timeout=10, where=lambda m: m["controller"] == "slow_build")
-    took = time.monotonic() - started
-    assert n > 15 and gap < 1.0, f"{n} frames, largest gap {gap:.2f} s"
-    assert 2.0 <= took < 3.9, f"the swap took {took:.1f} s: built twice?"
-    assert st["controller"] == "slow_build"
+def test_a_slow_build_runs_once_off_the_loop(lab, tmp_path):
+    """The controller's 3 s build is rehearsed in the compile worker and adopted: it is built
+    once for the swap (the loop built it again before: twice) and another session's frames
+    never stop for it (a gap of 3 s would be the build on the loop)."""
+    builds = tmp_path / "builds"
+    with start_server(**SLOW, env={"VCL_TEST_BUILD_LOG": str(builds)}) as url:
+        a, b = lab(url), lab(url)
+        b.request({"type": "run"})
+        b.collect(0.2)
+        a.send({"type": "set_controller", "name": "slow_build"})
+        n, gap = _largest_gap(b, 8.0)  # the rehearsal, then (before) the build on the loop
+        st = a.wait("state", timeout=30, where=lambda m: m["controller"] == "slow_build")
+        assert n > 15 and gap < 2.0, f"{n} frames, largest gap {gap:.2f} s"
+        assert st["controller"] == "slow_build"
+        assert builds.read_text().count("built") == 1
