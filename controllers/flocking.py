@@ -401,15 +401,23 @@ class Flocking(Controller):
         push = [[0, 0] for _ in range(n)]
         if avoid:
             r, R = p["r"], p["R"]
-            for i in range(n):
-                for j in range(i + 1, n):
-                    dx, dy = pos[i][0] - pos[j][0], pos[i][1] - pos[j][1]
-                    d2 = ca.fmax(dx * dx + dy * dy, EPS)
-                    g = sigma(avoid, ca.sqrt(d2), r, R) / d2
-                    push[i][0] += g * dx
-                    push[i][1] += g * dy
-                    push[j][0] -= g * dx
-                    push[j][1] -= g * dy
+            if n > 1:
+                # Every pair at once, as vectors: one CasADi call per operation instead of one
+                # per pair (the Python overhead of tracing dominated a large swarm's build).
+                first, second = (k.tolist() for k in np.triu_indices(n, 1))
+                X1 = ca.vertcat(*[q[0] for q in pos])
+                X2 = ca.vertcat(*[q[1] for q in pos])
+                dx, dy = X1[first] - X1[second], X2[first] - X2[second]
+                d2 = ca.fmax(dx * dx + dy * dy, EPS)
+                g = sigma(avoid, ca.sqrt(d2), r, R) / d2
+                # Robot i is pushed by +g dx of its pairs (i, j) and by -g dx of (j, i): an
+                # incidence matrix whose column k holds +1 at row first[k] < second[k], then -1
+                # (nonzeros in the column-major order of the sparsity).
+                inc = ca.DM(ca.Sparsity.triplet(n, len(first), first + second,
+                                                  list(range(len(first))) * 2),
+                            [1.0, -1.0] * len(first))
+                px, py = ca.mtimes(inc, g * dx), ca.mtimes(inc, g * dy)
+                push = [[px[i], py[i]] for i in range(n)]
             on = p["obstacles"] > 0.5
             for ox, oy, orad in ((sig.d[a], sig.d[b], sig.d[c]) for a, b, c in self._obst):
                 for i in range(n):
