@@ -181,3 +181,16 @@ def test_plant_tab_shows_matrices_and_poles(tmp_path):
     assert "<math" in render_markdown(doc)
     assert "Rawlings plant C" in REG.plant("linear").doc and "0.5, 0.6, 0.5, 0.6" in \
         REG.plant("linear").doc
+
+
+def test_a_plugin_folder_serves_its_toml_plants_and_reports_a_broken_one(tmp_path):
+    """`vcl serve --plugins DIR` with matrices in TOML: the good file is a plant of the
+    registry like any module, the broken one a load problem naming its file, line and key."""
+    (tmp_path / "example.toml").write_text(GOOD)
+    (tmp_path / "broken.toml").write_text(GOOD.replace("A = [[0.9, 0.1], [0.0, 0.8]]",
+                                                       "A = [[0.9, 0.1]]"))
+    reg = Registry.discover([tmp_path], entry_points=False)
+    assert reg.plant("example")().sample_time() == 0.5
+    assert "dc_motor" in reg.plants  # the built-ins are untouched
+    [problem] = [p for p in reg.problems if p.origin.endswith("broken.toml")]
+    assert "broken.toml:3" in problem.message and "A" in problem.message

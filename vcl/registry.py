@@ -20,7 +20,7 @@ import importlib.util
 import logging
 import sys
 import traceback
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -39,6 +39,8 @@ __all__ = [
     "builtin_folders",
     "default_registry",
     "read_asset",
+    "register_file_loader",
+    "FILE_LOADERS",
 ]
 
 log = logging.getLogger("vcl.registry")
@@ -63,6 +65,19 @@ def register_controller(cls: C) -> C:
         raise TypeError("@register_controller decorates a subclass of vcl.Controller")
     cls._vcl_kind = "controller"  # type: ignore[attr-defined]
     return cls
+
+
+#: Loaders of plants given as data in an instructor's folder, by the glob of their files: a
+#: module registers one when it is imported (the linear plant's ``*.toml`` matrices), and every
+#: ``--plugins`` folder is then read for those files too (`register_file_loader`).
+FILE_LOADERS: dict[str, Callable[[Registry, Path], None]] = {}
+
+
+def register_file_loader(pattern: str, loader: Callable[[Registry, Path], None]) -> None:
+    """Have ``loader(registry, folder)`` read the files matching ``pattern`` (``"*.toml"``) of
+    every plugin folder; it registers what it finds with `Registry.add` and records a
+    malformed file in `Registry.problems`, never raising."""
+    FILE_LOADERS[pattern] = loader
 
 
 def read_asset(module_file: str, suffix: str) -> str | None:
@@ -200,6 +215,13 @@ class Registry:
         for path in sorted(modules, key=lambda p: p.stem):
             if not path.name.startswith("_"):
                 self.load_file(path, f"{package}.{path.stem}" if package else None)
+        if package is None:  # an instructor's folder: plants given as data files too
+            for pattern, loader in FILE_LOADERS.items():
+                if any(folder.glob(pattern)):
+                    try:
+                        loader(self, folder)
+                    except Exception as exc:  # a loader's bug must not stop the server
+                        self._problem(str(folder), f"reading {pattern} failed: {exc!r}")
 
     def load_entry_points(self) -> None:
         for kind, group in GROUPS.items():

@@ -13,6 +13,7 @@ import control
 import numpy as np
 
 from vcl import Parameter, Plant, Variable, register_plant
+from vcl.registry import register_file_loader
 
 from .spec import PRESETS, LinearSpec
 
@@ -240,3 +241,5 @@ def _presets_doc() -> str:
 
 
 Linear.doc = DOC + _presets_doc()
+# An instructor's folder (`vcl serve --plugins DIR`) may hold linear plants as TOML files.
+register_file_loader("*.toml", load_toml_folder)
