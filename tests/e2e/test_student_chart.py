@@ -91,6 +91,9 @@ def test_e_has_its_own_axis_and_r_e_survive_manual_and_a_re_pairing(lab_page):
     page.wait_for_function("() => window.VCL.app.state.mode === 'auto'")
     run_for(page, 0.5)
     button(page, "Stop").click()
+    # On a busy machine the steps above can take longer than the 10 s window: show the whole run.
+    page.evaluate("""() => { const c = window.VCL.app.chart;
+                           c.setRange({min: 0, max: Math.max(10, c.lastT), follow: false}); }""")
     wait_until(lambda: _trace(page, "r (ω set point), earlier pairing"), what="ω's r kept")
     old = _trace(page, "r (ω set point), earlier pairing")
     assert any(v == 1 for v in old["y"])
