@@ -32,8 +32,11 @@ def short_run(plant_cls, ctrl_cls) -> Simulation:
     cols, data = sim.history.table()
     assert len(data) >= 40
     finite = np.isfinite(data)
-    # r and e are empty (NaN) in Manual by design; everything else must be finite.
-    loop_cols = [j for j, c in enumerate(cols) if c in ("r", "e") or c[:2] in ("r_", "e_")]
+    # r and e are empty (NaN) in Manual by design, and so is what a sampled controller
+    # records (`Controller.recorded`, an MPC's estimates); everything else must be finite.
+    own = {v.name for v in sim.controller.recorded} if sim.controller.sampled else set()
+    loop_cols = [j for j, c in enumerate(cols)
+                 if c in ("r", "e") or c[:2] in ("r_", "e_") or c in own]
     finite[:, loop_cols] = True
     assert finite.all(), f"non-finite values in {[cols[j] for j in np.nonzero(~finite.all(0))[0]]}"
     assert np.isfinite(sim.x).all() and np.isfinite(sim.xc).all()

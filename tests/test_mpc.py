@@ -176,3 +176,24 @@ def test_bounds_that_are_not_active_give_the_unconstrained_law():
         runs.append(sim.history.table()[1])
     # The same law (K T v against KT v: rounding apart); r, e are empty in Manual.
     np.testing.assert_allclose(runs[0], runs[1], rtol=1e-12, atol=1e-12, equal_nan=True)
+
+
+def test_the_estimates_are_recorded_and_exported_like_any_variable():
+    """d̂ and p̂ (issue 8): columns of the record, held from each sample, equal to what the
+    law's memory holds, empty in Manual, and in the export with their labels."""
+    from vcl.export import column_info
+
+    sim = cstr_loop({"row": 2})  # Method I with the standard estimator: d̂ and p̂ move
+    sim.set_signal("disturbance:dF0", Signal("step", amplitude=0.01, start=2.0))
+    sim.advance(6000)
+    cols, data = sim.history.table()
+    names = [f"dhat_{v.name}" for v in sim.plant.states] + ["phat_c", "phat_h"]
+    assert cols[-len(names):] == names
+    d, p = sim.controller.estimates
+    last = data[-1, [cols.index(n) for n in names]]
+    np.testing.assert_allclose(last, [*d, *p], rtol=0, atol=1e-12)
+    manual = data[data[:, 0] < 0.999]
+    assert np.isnan(manual[:, cols.index("phat_c")]).all()
+    assert any(np.ptp(data[data[:, 0] > 2.5, cols.index(n)]) > 0 for n in names)
+    labels = {c["name"]: c["label"] for c in column_info(sim)}
+    assert labels["phat_c"] == "p̂ c"

@@ -24,13 +24,13 @@ which the output equals the MVs being applied at the moment of the switch.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
 
-from .model import Parameter, defaults, validate_params
+from .model import Parameter, Variable, defaults, validate_params
 
 __all__ = ["Controller", "ControlStructure", "Signals", "Action", "ActionResult",
            "error_feedback"]
@@ -174,6 +174,10 @@ class Controller:
     #: the plant's model): every plant parameter change then rebuilds the controller.
     follows_plant: ClassVar[bool] = False
     actions: ClassVar[tuple[Action, ...]] = ()
+    #: What a sampled controller records beside the plant (an MPC's estimated disturbances),
+    #: declared per build like a plant's variables and given by `recorded_values` after each
+    #: sample; held between samples, empty in Manual, charted and exported like any column.
+    recorded: tuple[Variable, ...] = ()
 
     def __init__(
         self,
@@ -336,6 +340,10 @@ class Controller:
         """One sample of a sampled controller at ``sig.t``: the MVs to hold until the next."""
         raise NotImplementedError
 
+    def recorded_values(self) -> Sequence[float]:
+        """The values of `recorded` after the latest `step` (NaN where there is none yet)."""
+        return [float("nan")] * len(self.recorded)
+
     # -- analysis ------------------------------------------------------------------------------
     def transfer_function(self, p: Mapping[str, float], dt: float) -> Any | None:
         """The per-loop transfer function from error to MV of a decentralised linear controller
@@ -390,6 +398,7 @@ class Controller:
             "parameters": [p.info() for p in params],
             "sampled": cls.sampled,
             "decentralised": cls.decentralised,
+            "recorded": [v.info() for v in getattr(instance, "recorded", cls.recorded)],
             "actions": [{"name": a.name, "label": a.label, "description": a.description,
                          "unavailable": a.available(getattr(instance, "plant", None))}
                         for a in cls.actions],

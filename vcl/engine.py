@@ -161,8 +161,10 @@ class Wiring:
     signal_names: tuple[str, ...]
 
 
-def record_columns(plant: Plant, structure: ControlStructure) -> list[str]:
-    """Recorded column names: t, the recorded plant variables once each, then r and e per CV."""
+def record_columns(plant: Plant, structure: ControlStructure,
+                   controller: Controller | None = None) -> list[str]:
+    """Recorded column names: t, the recorded plant variables once each, r and e per CV, then
+    what a sampled controller records (`Controller.recorded`)."""
     names = ["t"]
     for var in (*plant.states, *plant.inputs, *plant.outputs, *plant.derived,
                 *plant.disturbances):
@@ -170,6 +172,8 @@ def record_columns(plant: Plant, structure: ControlStructure) -> list[str]:
             names.append(var.name)
     for r, e in loop_names(structure):
         names += [r, e]
+    if controller is not None and controller.sampled:
+        names += [v.name for v in controller.recorded if v.name not in names]
     return names
 
 
@@ -257,7 +261,7 @@ class Simulation:
     # ------------------------------------------------------------------ structure and columns
     def columns(self) -> list[str]:
         """Recorded column names (`record_columns` of the present structure)."""
-        return record_columns(self.plant, self.structure)
+        return record_columns(self.plant, self.structure, self.controller)
 
     def _loop_names(self) -> list[tuple[str, str]]:
         return loop_names(self.structure)
@@ -327,7 +331,7 @@ class Simulation:
         auto = self.mode == "auto" and not self.controller.sampled
         prog = compile_program(plant, self.controller, mv_idx, cv_idx, auto=auto,
                                delayed=delayed, dt=self._settings.dt, table=self._settings.table)
-        columns = record_columns(plant, st)
+        columns = record_columns(plant, st, self.controller)
         rows: dict[str, int] = {"t": 0}
         row = 1
         for group in (plant.states, plant.inputs, plant.outputs, plant.derived,
@@ -339,6 +343,10 @@ class Simulation:
         for j, (rn, en) in enumerate(names):
             rows[rn] = row + j
             rows[en] = row + len(names) + j
+        row += 2 * len(names)
+        for v in self.controller.recorded if self.controller.sampled else ():
+            rows.setdefault(v.name, row)
+            row += 1
         signal_names = ([f"setpoint:{cv}" for cv in st.cvs]
                         + [f"mv:{m}" for m in mvs]
                         + [f"disturbance:{v.name}" for v in plant.disturbances]
@@ -378,6 +386,7 @@ class Simulation:
         self._next_sample = 0
         self._plant_u: tuple[np.ndarray, np.ndarray] | None = None  # a discrete plant's held inputs
         self._pending: np.ndarray | None = None  # an overrun sample's late result
+        self._recorded = np.zeros(0)  # what a sampled controller recorded at its last sample
 
     @staticmethod
     def _nxc(controller: Controller) -> int:
@@ -542,6 +551,21 @@ class Simulation:
                            "sample; the run stops here (Clear to start again)")
         self.x = x
 
+    def _controller_record(self) -> np.ndarray:
+        """`Controller.recorded_values` as the record takes them (NaN where it gives none)."""
+        ctrl = self.controller
+        n = len(ctrl.recorded) if ctrl.sampled else 0
+        if n == 0:
+            return np.zeros(0)
+        try:
+            vals = np.asarray(ctrl.recorded_values(), dtype=float).ravel()
+        except Exception:  # noqa: BLE001 - what it thinks must never stop its run
+            vals = np.zeros(0)
+        out = np.full(n, np.nan)
+        out[: min(n, vals.size)] = vals[:n]
+        out[~np.isfinite(out)] = np.nan
+        return out
+
     def sample_due(self) -> bool:
         """Whether a sampled controller in Auto must give its next MVs before the next step."""
         return self._sampled_auto() and self.k >= self._next_sample
@@ -588,6 +612,7 @@ class Simulation:
             uc = pending if pending is not None else u[list(w.mv_idx)]
         u[list(w.mv_idx)] = uc
         self.u_hold = u
+        self._recorded = self._controller_record()
         self._next_sample = self.k + max(1, round(ts / self._settings.dt))
 
     def _chunk(self, n: int) -> np.ndarray:
@@ -697,7 +722,12 @@ class Simulation:
             e = r - y[list(w.cv_idx)]
         else:
             r = e = np.full((ncv, t.size), np.nan)
-        stacked = np.vstack([t[None, :], z[: len(self.plant.states)], u, y, d, r, e])
+        # A sampled controller's own record, held since its last sample (empty in Manual).
+        n = len(self.controller.recorded) if self.controller.sampled else 0
+        held = (self._recorded if self._sampled_auto() and self._recorded.size == n
+                else np.full(n, np.nan))
+        stacked = np.vstack([t[None, :], z[: len(self.plant.states)], u, y, d, r, e,
+                             np.repeat(held[:, None], t.size, axis=1)])
         return np.ascontiguousarray(stacked[w.row_index].T)
 
     # ------------------------------------------------------------------ changes (at boundaries)

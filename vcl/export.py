@@ -31,7 +31,9 @@ def column_info(sim: Simulation, columns: list[str] | None = None) -> list[dict[
               "description": "Time"}
     }
     p = sim.plant
-    for var in (*p.states, *p.inputs, *p.outputs, *p.derived, *p.disturbances):
+    # The plant's variables, then what a sampled controller records (an MPC's estimates).
+    own = sim.controller.recorded if sim.controller.sampled else ()
+    for var in (*p.states, *p.inputs, *p.outputs, *p.derived, *p.disturbances, *own):
         if var.name not in by_name:
             by_name[var.name] = {"name": var.name, "label": var.label, "unit": var.unit,
                                  "color": var.color, "role": var.role,

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from vcl import Controller, Parameter, Signals, register_controller
+from vcl import Controller, Parameter, Signals, Variable, register_controller
 
 from .core import ESTIMATORS, FORMS, METHODS, VARIANTS, Law, Memory, Variant, Weights, fast_step
 from .plant_model import plant_model
@@ -214,6 +214,14 @@ class MPC(Controller):
         self._last = None
         self._x_zero = np.zeros(len(plant.states))
         self._first = True
+        # d̂ (one per state of the model) and p̂ (one per CV), recorded beside the plant.
+        units = {v.name: v.unit for v in plant.outputs}
+        self.recorded = (
+            *(Variable(f"dhat_{v.name}", f"d̂ {v.label}", v.unit, "#8c564b", "derived",
+                       description=f"Estimated state disturbance of {v.name}")
+              for v in plant.states),
+            *(Variable(f"phat_{cv}", f"p̂ {cv}", units.get(cv, ""), "#e377c2", "derived",
+                       description=f"Estimated output disturbance of {cv}") for cv in st.cvs))
         self._notes: list[str] = []
         self._k = 0
 
@@ -462,6 +470,20 @@ class MPC(Controller):
         """d̂ and p̂ of the latest sample."""
         mem = self.mem
         return None if mem is None else (mem.d, mem.p)
+
+    def recorded_values(self) -> list[float]:
+        """d̂ then p̂ of the latest sample, as `recorded` declares them (NaN where the variant
+        has none of that size)."""
+        est = self.estimates
+        nx = len(self.recorded) - len(self.structure.cvs)
+        out = [float("nan")] * len(self.recorded)
+        if est is not None:
+            d, p = (np.asarray(a, dtype=float).ravel() for a in est)
+            if d.size == nx:
+                out[:nx] = d.tolist()
+            if p.size == len(self.structure.cvs):
+                out[nx:] = p.tolist()
+        return out
 
     def notes(self) -> list[str]:
         out = [*super().notes(), *self._notes]

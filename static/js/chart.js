@@ -269,6 +269,8 @@ export class Chart {
     if (!plant) return [];
     const src = this.view ?? { data: this.data };
     const vars = variables(plant);
+    // What a sampled controller records (an MPC's d̂ and p̂) is charted like the plant's own.
+    for (const v of this.state?.controller_info?.recorded ?? []) vars[v.name] ??= v;
     const loops = loopColumns(this.state?.pairing);
     const pvs = new Set(loops.map((l) => l.pv));
     const mvs = new Set((plant.inputs ?? []).map((v) => v.name));
