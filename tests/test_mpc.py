@@ -197,3 +197,15 @@ def test_the_estimates_are_recorded_and_exported_like_any_variable():
     assert any(np.ptp(data[data[:, 0] > 2.5, cols.index(n)]) > 0 for n in names)
     labels = {c["name"]: c["label"] for c in column_info(sim)}
     assert labels["phat_c"] == "p̂ c"
+
+
+def test_a_swap_to_the_mpc_records_its_columns_from_then_on():
+    """The MPC's d̂ and p̂ are columns of the record from the swap on, with no change of
+    structure: the history takes the new columns (a server run failed on it)."""
+    sim = Simulation(REG.plant("cstr")(), REG.controller("pid")())
+    sim.advance(500)
+    sim.set_controller(REG.controller("mpc"))
+    sim.advance(500)
+    cols, data = sim.history.table()
+    assert "phat_c" in cols and len(data) == 100
+    assert np.isnan(data[:, cols.index("phat_c")]).all()  # PID, then the MPC in Manual

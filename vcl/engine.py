@@ -319,6 +319,9 @@ class Simulation:
             return w
         w = self._wire(key)
         self._wiring = w
+        # The record follows the wiring (a swap to a controller that records its own values
+        # changes the columns without changing the structure).
+        self.history.columns_changed(list(w.columns))
         return w
 
     def _wire(self, key: tuple) -> Wiring:
