@@ -96,7 +96,9 @@ def test_a_malfunction_from_the_form_and_a_dragged_robot(lab_page):
     # moving at 2 m/s leaves the spot the mouse was sent to).
     button(page, "Stop").click()
     page.wait_for_function("() => !window.VCL.app.state.running")
-    box = page.locator('svg.swarm g.robot[data-robot="3"]').bounding_box()
+    # The robot's disc, not its group: the group's box holds the nose too, and the middle of
+    # that box misses both when the robot heads diagonally.
+    box = page.locator('svg.swarm g.robot[data-robot="3"] circle').bounding_box()
     target = page.evaluate("""() => { const el = document.querySelector('svg.swarm');
         const m = el.getScreenCTM(); const s = 640 / 6;  // px per metre of the 6 m arena
         const p = new DOMPoint(14 + 1.0 * s, 14 + (4 - 3.0) * s).matrixTransform(m);
