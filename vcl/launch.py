@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import os
 import re
+import signal
 import socket
 import subprocess
 import sys
@@ -72,7 +73,20 @@ def launch(
     with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
         proc = subprocess.Popen(cmd, cwd=cwd, env=full_env, stdout=out, stderr=err, text=True)
         try:
-            url = _wait_for_url(proc, out, err, timeout)
+            try:
+                url = _wait_for_url(proc, out, err, timeout)
+            except _Hung as hung:
+                # Seen twice in 700-test runs: a server that started and never answered. Its
+                # threads' stacks (faulthandler, SIGUSR1) go to stderr for the next engineer,
+                # and one more server is started in its place.
+                print(f"vcl.launch: {hung}; a new server is started", file=sys.stderr)
+                proc.kill()
+                proc.wait(10)
+                out.seek(0)
+                out.truncate()
+                proc = subprocess.Popen(cmd, cwd=cwd, env=full_env, stdout=out, stderr=err,
+                                        text=True)
+                url = _wait_for_url(proc, out, err, timeout)
             yield Launched(url, proc, out, err)
         finally:
             proc.terminate()
@@ -83,6 +97,14 @@ def launch(
                 proc.wait(5)
 
 
+class _Hung(RuntimeError):
+    """The server printed its address and then did not answer."""
+
+
+#: Seconds a server that printed its address may take to answer its first request.
+ANSWER_WITHIN = 45.0
+
+
 def _wait_for_url(proc: subprocess.Popen, out: IO[str], err: IO[str], timeout: float) -> str:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -91,13 +113,23 @@ def _wait_for_url(proc: subprocess.Popen, out: IO[str], err: IO[str], timeout: f
         if m:
             url = m.group(1)
             # The socket is bound before the banner; wait until the app answers too.
-            while time.monotonic() < deadline:
+            answer_by = min(deadline, time.monotonic() + ANSWER_WITHIN)
+            while time.monotonic() < answer_by:
                 try:
                     with urllib.request.urlopen(url + "/api/catalog", timeout=2) as r:
                         if r.status == 200:
                             return url
                 except OSError:
                     time.sleep(0.1)
+                if proc.poll() is not None:
+                    break
+            if proc.poll() is None:
+                with contextlib.suppress(OSError):
+                    proc.send_signal(signal.SIGUSR1)  # the server dumps its threads' stacks
+                time.sleep(1.0)
+                err.seek(0)
+                raise _Hung(f"the server at {url} did not answer within {ANSWER_WITHIN:.0f} s "
+                            f"of starting: {err.read()[-6000:]}")
         if proc.poll() is not None:
             err.seek(0)
             raise RuntimeError(f"the server exited with {proc.returncode}: {err.read()[-2000:]}")

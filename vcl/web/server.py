@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import argparse
 import errno
+import faulthandler
 import logging
 import secrets
+import signal
 import socket
 import sys
 from pathlib import Path
@@ -177,6 +179,10 @@ def settings_from_args(args: argparse.Namespace, locks: object | None = None) ->
 
 
 def main(argv: list[str] | None = None) -> int:
+    # SIGUSR1 writes every thread's stack to stderr: how a hung server is diagnosed
+    # (vcl.launch sends it to a server that does not answer).
+    if hasattr(signal, "SIGUSR1"):
+        faulthandler.register(signal.SIGUSR1, all_threads=True)
     parser = argparse.ArgumentParser(prog="python -m vcl.web.server", description=__doc__)
     add_serve_arguments(parser)
     args = parser.parse_args(argv)
