@@ -89,6 +89,21 @@ class RedrawResult:
         }
 
 
+
+def main_thread_ms(page: Any, seconds: float) -> float:
+    """Milliseconds per second the page's main thread was busy over the next ``seconds``
+    (Chromium's TaskDuration, through the DevTools protocol)."""
+    cdp = page.context.new_cdp_session(page)
+    cdp.send("Performance.enable")
+
+    def busy() -> float:
+        metrics = cdp.send("Performance.getMetrics")["metrics"]
+        return float(next(m["value"] for m in metrics if m["name"] == "TaskDuration"))
+
+    b0 = busy()
+    time.sleep(seconds)
+    return (busy() - b0) / seconds * 1000
+
 def _one_run(browser: Any, url: str, seconds: float) -> RedrawRun:
     context = browser.new_context(viewport={"width": 1440, "height": 900})
     try:
@@ -103,16 +118,7 @@ def _one_run(browser: Any, url: str, seconds: float) -> RedrawRun:
         page.evaluate("() => window.VCL.send({type: 'set_speed', factor: 1})")
         time.sleep(1.0)
         page.evaluate(_TIME_DRAWS)
-        cdp = page.context.new_cdp_session(page)
-        cdp.send("Performance.enable")
-
-        def busy() -> float:
-            metrics = cdp.send("Performance.getMetrics")["metrics"]
-            return float(next(m["value"] for m in metrics if m["name"] == "TaskDuration"))
-
-        b0 = busy()
-        time.sleep(seconds)
-        main = (busy() - b0) / seconds * 1000
+        main = main_thread_ms(page, seconds)
         timed = page.evaluate("() => window.__draws")
         drawn = page.evaluate(_DRAWN)
         if not timed:

@@ -27,6 +27,8 @@ import time
 from dataclasses import asdict, dataclass
 from typing import Any
 
+from .bench_redraw import main_thread_ms
+
 CHROMIUM = os.environ.get("VCL_CHROMIUM", "/usr/bin/chromium")
 ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
         "--disable-component-update", "--disable-sync", "--no-first-run"]
@@ -118,16 +120,7 @@ def arena_figure(n: int, seconds: float = 8.0, tab: str | None = None) -> ArenaF
             if tab:
                 page.get_by_role("tab", name=tab, exact=True).click()
             page.evaluate(_TIME_UPDATES)
-            cdp = page.context.new_cdp_session(page)
-            cdp.send("Performance.enable")
-
-            def busy() -> float:
-                metrics = cdp.send("Performance.getMetrics")["metrics"]
-                return float(next(m["value"] for m in metrics if m["name"] == "TaskDuration"))
-
-            b0 = busy()
-            time.sleep(seconds)
-            main = (busy() - b0) / seconds * 1000
+            main = main_thread_ms(page, seconds)
             timed = page.evaluate("() => window.__updates")
             drawn = page.evaluate("() => [...document.querySelectorAll('svg.swarm g.robot')]"
                                   ".filter(g => g.getAttribute('display') !== 'none').length")
