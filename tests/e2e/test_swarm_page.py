@@ -18,17 +18,22 @@ ROBOTS_JS = (
     " a: r.m && Math.atan2(r.m.b, r.m.a)}))")
 
 
+def _swarm_under_flocking(page) -> None:
+    """Pick the swarm and the flocking law from the page's menus, and wait until both are built."""
+    page.get_by_role("combobox", name="Plant", exact=True).select_option("swarm")
+    page.wait_for_function("() => window.VCL.app.state.plant === 'swarm'")
+    page.get_by_role("combobox", name="Controller", exact=True).select_option("flocking")
+    page.wait_for_function("() => window.VCL.app.state.controller === 'flocking'"
+                           " && !window.VCL.app.state.preparing", timeout=60000)
+
+
 def _robots(page) -> list[dict]:
     return page.evaluate(ROBOTS_JS)
 
 
 def test_the_swarm_is_drawn_and_follows_the_server(lab_page):
     page, rec = lab_page
-    page.get_by_role("combobox", name="Plant", exact=True).select_option("swarm")
-    page.wait_for_function("() => window.VCL.app.state.plant === 'swarm'")
-    page.get_by_role("combobox", name="Controller", exact=True).select_option("flocking")
-    page.wait_for_function("() => window.VCL.app.state.controller === 'flocking'"
-                           " && !window.VCL.app.state.preparing", timeout=60000)
+    _swarm_under_flocking(page)
     page.wait_for_selector("svg.swarm g.robot", state="attached", timeout=20000)
     assert page.evaluate("() => document.querySelector('svg.swarm').dataset.robots") == "3"
     button(page, "Auto").click()
@@ -72,11 +77,7 @@ def test_the_swarm_is_drawn_and_follows_the_server(lab_page):
 
 def test_a_malfunction_from_the_form_and_a_dragged_robot(lab_page):
     page, rec = lab_page
-    page.get_by_role("combobox", name="Plant", exact=True).select_option("swarm")
-    page.wait_for_function("() => window.VCL.app.state.plant === 'swarm'")
-    page.get_by_role("combobox", name="Controller", exact=True).select_option("flocking")
-    page.wait_for_function("() => window.VCL.app.state.controller === 'flocking'"
-                           " && !window.VCL.app.state.preparing", timeout=60000)
+    _swarm_under_flocking(page)
     button(page, "Auto").click()
     button(page, "Run").click()
     page.wait_for_function("() => (window.VCL.app.animation.values.t ?? 0) > 0.5",
@@ -116,11 +117,7 @@ def test_a_malfunction_from_the_form_and_a_dragged_robot(lab_page):
 
 def test_a_path_drawn_on_the_arena_becomes_the_leaders_path(lab_page):
     page, rec = lab_page
-    page.get_by_role("combobox", name="Plant", exact=True).select_option("swarm")
-    page.wait_for_function("() => window.VCL.app.state.plant === 'swarm'")
-    page.get_by_role("combobox", name="Controller", exact=True).select_option("flocking")
-    page.wait_for_function("() => window.VCL.app.state.controller === 'flocking'"
-                           " && !window.VCL.app.state.preparing", timeout=60000)
+    _swarm_under_flocking(page)
     page.wait_for_selector("svg.swarm", timeout=20000)
     to_px = """([x, y]) => { const el = document.querySelector('svg.swarm');
         const s = 640 / 6; const p = new DOMPoint(14 + x * s, 14 + (4 - y) * s)
