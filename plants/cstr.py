@@ -52,6 +52,15 @@ $T = 324.5$ K, $h = 0.659$ m; the reactor starts there. The level is an **integr
 holds only while $F = F_0$, so a change of the inlet flow makes it rise or fall until a
 controller moves the outlet valve. That is the disturbance of the seed's Figure 4-2.
 
+### Actuator limits
+
+The jacket's coolant is water, liquid from $273.15$ to $373.15$ K: the coolant temperature
+applied is limited to that range. The outlet valve goes from shut, $F = 0$, to fully open,
+$F = 0.25$ m³/min (sized for 2.5 times the nominal flow). In Manual and Auto alike an input
+beyond them saturates there (the Simulation tab says so); a controller's own bounds can only
+narrow them. With the inlet flow raised above $0.25$ m³/min no valve position holds the level,
+and the tank fills.
+
 ### Model predictive control
 
 The seed controls $c$ and $h$ (the temperature is left uncontrolled, a zero weight) with a
@@ -86,9 +95,13 @@ class CSTR(Plant):
         Variable("T", "T", "K", "#d62728", "state", (310.0, 340.0), "Reactor temperature"),
         Variable("h", "h", "m", "#2ca02c", "state", (0.4, 0.9), "Level"),
     )
+    # The jacket's coolant is water: liquid from 273.15 K to 373.15 K at atmospheric pressure.
+    # The outlet valve goes from shut to fully open; it is sized for 2.5 times the nominal flow.
     inputs = (
-        Variable("Tc", "Tc", "K", "#9467bd", "mv", (280.0, 320.0), "Coolant temperature"),
-        Variable("F", "F", "m³/min", "#8c564b", "mv", (0.05, 0.15), "Outlet flow"),
+        Variable("Tc", "Tc", "K", "#9467bd", "mv", (280.0, 320.0), "Coolant temperature",
+                 limits=(273.15, 373.15)),
+        Variable("F", "F", "m³/min", "#8c564b", "mv", (0.05, 0.15), "Outlet flow",
+                 limits=(0.0, 0.25)),
     )
     outputs = (
         Variable("c", "c", "kmol/m³", "#1f77b4", "pv", (0.7, 1.0), "Concentration of A"),

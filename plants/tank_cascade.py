@@ -19,6 +19,10 @@ first-order lag; with many, the same total time $n\tau$ looks more and more like
 followed by a short rise (Strejc's method identifies a plant by the $n$ of its step). Try $n$ = 1,
 3, 10 and 50 with $n\tau$ held fixed, and compare the step with an FOPDT.
 
+The inflow comes from a pump: it delivers $0 \ldots 5$ m³/s and cannot draw water out of the
+first tank, so an inflow asked for beyond that range saturates there, in Manual and Auto alike
+(the Simulation tab says so).
+
 The number of tanks is a structural parameter: changing it rebuilds the plant (the page keeps
 running meanwhile), its variables follow it, and only the levels of the first and the last tank
 and of every tenth are recorded, so a cascade of 200 tanks keeps the record small. The mean
@@ -40,7 +44,9 @@ class TankCascade(Plant):
         Parameter("tau", "tau", "s", 1.0, 1e-3, 1e3, "Time constant of one tank", log=True),
     )
     doc = DOC
-    inputs = (Variable("q", "q", "m³/s", "#d62728", "mv", (0.0, 2.0), "Inflow to tank 1"),)
+    # The inflow comes from a pump: it delivers up to 5 m³/s and cannot draw water back.
+    inputs = (Variable("q", "q", "m³/s", "#d62728", "mv", (0.0, 2.0), "Inflow to tank 1",
+                       limits=(0.0, 5.0)),)
     derived = (Variable("h_mean", "h̄", "m", "#9467bd", "derived", (0.0, 2.0),
                         "Mean level of all the tanks"),)
     time_scale = 20.0

@@ -17,7 +17,9 @@ Two tanks exchange liquid through a connecting pipe; each has its own inflow $q_
 manipulated variables) and outflow, and one common disturbance flow $d$ enters both. The levels
 $h_1$, $h_2$ are the process variables. All variables are **deviations** from a steady state, in
 the scaled units of the seed's model (Coughanowr, *Process Systems Analysis and Control*,
-p. 459; seed appendix B.2.3, case 1); time is in seconds.
+p. 459; seed appendix B.2.3, case 1); time is in seconds. The model gives no steady state nor
+pump size to deviate from, so it declares no actuator limits: set a controller's **u_min** and
+**u_max** to study saturated pumps.
 
 ### Model
 

@@ -123,3 +123,38 @@ def test_limits_are_checked_by_the_contract():
     for bad, words in ((Backwards, "low < high"), (OnAState, "only a manipulated")):
         with pytest.raises(ContractError, match=words):
             check_plant(bad)
+
+
+def _manual(plant: str, params: dict[str, float] | None = None) -> Simulation:
+    reg = test_registry()
+    return Simulation(reg.plant(plant)(params or {}), reg.controller("pid")(),
+                      EngineSettings(record_every=1))
+
+
+def test_the_tank_cascades_pump_cannot_draw_water_back_nor_exceed_5_m3_s():
+    # One tank, tau = 1 s, K = 1: h(t) = K q_applied (1 - exp(-t)) from empty, analytically.
+    for asked, applied in ((40.0, 5.0), (-3.0, 0.0)):
+        sim = _manual("tank_cascade", {"n": 1, "tau": 1.0, "K": 1.0})
+        sim.set_bias("q", asked)
+        sim.advance(3000)
+        t, h = _column(sim, "h1")
+        assert np.all(_column(sim, "q")[1] == applied)
+        assert h[-1] == pytest.approx(applied * (1 - np.exp(-t[-1])), abs=1e-9)
+
+
+def test_the_cstrs_coolant_is_liquid_water_and_its_valve_shuts_or_opens_fully():
+    # The level's rate is (F0 - F_applied) / (pi r^2) whatever c and T do: integrate it by hand.
+    r, f0 = 0.219, 0.1
+    for asked, applied in ((1.0, 0.25), (-0.5, 0.0)):
+        sim = _manual("cstr")
+        h0 = sim.plant.x0()[2]
+        sim.set_bias("F", asked)
+        sim.advance(1000)
+        t, h = _column(sim, "h")
+        assert np.all(_column(sim, "F")[1] == applied)
+        assert h[-1] - h0 == pytest.approx((f0 - applied) / (np.pi * r * r) * t[-1], rel=1e-9)
+    for asked, applied in ((500.0, 373.15), (100.0, 273.15)):
+        sim = _manual("cstr")
+        sim.set_bias("Tc", asked)
+        sim.advance(10)
+        assert np.all(_column(sim, "Tc")[1] == applied)
