@@ -9,11 +9,13 @@ that arrive during a period apply at the next boundary".
 from __future__ import annotations
 
 import copy
+import dataclasses
+import functools
 import math
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
 import numpy as np
 
@@ -27,15 +29,63 @@ from .solvers import RK4, SOLVERS, ButcherTable
 
 __all__ = [
     "Simulation", "Diverged", "Mode", "EngineSettings", "ConfigError", "Wiring", "chunk_length",
-    "record_columns",
+    "record_columns", "Change",
 ]
 
 Mode = Literal["manual", "auto"]
+F = TypeVar("F", bound=Callable[..., Any])
 
 
 
 #: Changes listed in the event log (the export) before it says that further ones are not.
 MAX_EVENTS = 5000
+#: Typed changes a simulation records for replay (`Simulation.changes`); past this the
+#: recording is marked incomplete and cannot be replayed.
+MAX_CHANGES = 20_000
+
+
+@dataclass(frozen=True)
+class Change:
+    """One change applied to a simulation, at step ``k`` (counted from Clear), for replay.
+
+    ``kind`` and ``args`` are those of `vcl.recording`'s event models (the boundary that
+    validates them); the engine only appends them, one per outermost ``set_*`` call.
+    """
+
+    k: int
+    t: float
+    kind: str
+    args: dict[str, Any]
+    after_sample: bool = False
+
+
+def _records(kind: str, encode: Callable[..., dict[str, Any]]) -> Callable[[F], F]:
+    """Record a successful outermost call of a change method as a `Change`.
+
+    A change made inside another (a structural parameter rebuilding the plant, a re-pairing
+    that reopens the loop) is part of the outer one: replaying the outer call makes it again.
+    A change that raises leaves the simulation as it was, and is not recorded.
+    """
+
+    def wrap(fn: F) -> F:
+        @functools.wraps(fn)
+        def method(self: Simulation, *args: Any, **kwargs: Any) -> Any:
+            k, t = self.k, self.t
+            # A sampled controller's sample due at this step may have been computed already
+            # (the pacer takes it before the change came): a replay must take it first too.
+            after = self._sampled_at == k and self._sampled_auto()
+            self._depth += 1
+            try:
+                result = fn(self, *args, **kwargs)
+            finally:
+                self._depth -= 1
+            if self._depth == 0:
+                self._record(Change(k, t, kind, encode(*args, **kwargs), after))
+            return result
+
+        return method  # type: ignore[return-value]
+
+    return wrap
 
 
 class Diverged(RuntimeError):
@@ -233,6 +283,19 @@ class Simulation:
         self._params_cache: tuple | None = None
         #: Changes made during the run, (t, text): the export lists them (values at a time).
         self.events: list[tuple[float, str]] = []
+        #: Every change since construction, typed and timed (`Change`), for `vcl.recording`:
+        #: unlike `events` it survives Clear (a Clear is one of them), so the constructor's
+        #: arguments (`start`) and these replay the whole run.
+        self.changes: list[Change] = []
+        self.changes_complete = True
+        self._depth = 0
+        self._sampled_at = -1  # the step of the last sample applied (-1: none since Clear)
+        #: Steps whose sample a replay treats as overrun (None: measured on the wall clock).
+        self.scripted_overruns: set[int] | None = None
+        self.start: dict[str, Any] = {
+            "plant": plant.name, "plant_params": dict(plant.params),
+            "controller": controller.name, "controller_params": dict(controller.params),
+            "settings": dataclasses.asdict(self._settings)}
         # Controllers built on a snapshot in a worker, handed to this simulation so that the
         # same change made here reuses them instead of building again (`adopt_builds`).
         self._builds: dict[tuple, Controller] | None = None
@@ -387,6 +450,7 @@ class Simulation:
         self.u_hold = np.array([self.bias[v.name] for v in self.plant.inputs], dtype=float)
         self._delay = _Delay()
         self._next_sample = 0
+        self._sampled_at = -1
         self._plant_u: tuple[np.ndarray, np.ndarray] | None = None  # a discrete plant's held inputs
         self._pending: np.ndarray | None = None  # an overrun sample's late result
         self._recorded = np.zeros(0)  # what a sampled controller recorded at its last sample
@@ -582,7 +646,11 @@ class Simulation:
         sig = self.sample_signals()
         started = time.perf_counter()
         uc = self.controller.step(sig)
-        self.apply_sample(uc, time.perf_counter() - started)
+        took = time.perf_counter() - started
+        if self.scripted_overruns is not None:
+            # A replay: the samples that overran in the recorded run overrun here, no others.
+            took = math.inf if self.k in self.scripted_overruns else 0.0
+        self.apply_sample(uc, took)
 
     def apply_sample(self, uc: object, took: float) -> None:
         """Apply a sample's MVs ``uc``, computed in ``took`` seconds of wall time, and hold them
@@ -609,6 +677,7 @@ class Simulation:
         pending, self._pending = self._pending, None
         ts = ctrl.sample_time(ctrl.params)
         if took > ts:
+            self.note("overrun")  # wall-clock dependent: a replay makes it again at this step
             count, worst = self.overruns
             self.overruns = (count + 1, max(worst, took))
             self._pending = uc
@@ -617,6 +686,7 @@ class Simulation:
         self.u_hold = u
         self._recorded = self._controller_record()
         self._next_sample = self.k + max(1, round(ts / self._settings.dt))
+        self._sampled_at = self.k
 
     def _chunk(self, n: int) -> np.ndarray:
         w = self.wiring()
@@ -734,12 +804,25 @@ class Simulation:
         return np.ascontiguousarray(stacked[w.row_index].T)
 
     # ------------------------------------------------------------------ changes (at boundaries)
+    def _record(self, change: Change) -> None:
+        if len(self.changes) < MAX_CHANGES:
+            self.changes.append(change)
+        else:
+            self.changes_complete = False
+
+    def note(self, kind: str, **args: Any) -> None:
+        """Record a change the session makes beside the simulation (its speed) for replay."""
+        if self._depth == 0:
+            after = self._sampled_at == self.k and self._sampled_auto()
+            self._record(Change(self.k, self.t, kind, dict(args), after))
+
     def _log(self, text: str) -> None:
         if len(self.events) < MAX_EVENTS:
             self.events.append((self.t, text))
         elif len(self.events) == MAX_EVENTS:
             self.events.append((self.t, "further changes are not listed"))
 
+    @_records("mode", lambda mode, track=False: {"mode": mode, "track": bool(track)})
     def set_mode(self, mode: Mode, track: bool = False) -> None:
         """Switch Manual/Auto bumplessly (seed 2.3.3).
 
@@ -767,6 +850,7 @@ class Simulation:
             self.u_hold = u.copy()
         self.history.columns_changed(self.columns())
 
+    @_records("tracking", lambda on: {"on": bool(on)})
     def set_setpoint_tracking(self, on: bool) -> None:
         """Whether closing the loop starts from set points equal to the PVs (on by default)."""
         self.track_setpoint = bool(on)
@@ -791,6 +875,7 @@ class Simulation:
             # On a discrete plant the samples fall on the plant's: it moves only there.
             steps = self._plant_steps()
             self._next_sample = -(-self.k // steps) * steps if steps else self.k
+            self._sampled_at = -1
             self._pending = None
             return
         xc, bias = self.controller.initial_state(sig, self.controller.params, self.settings.dt)
@@ -798,6 +883,7 @@ class Simulation:
         for mv, b in zip(self.structure.mvs, bias, strict=True):
             self.bias[mv] = float(b)
 
+    @_records("plant_params", lambda values: {"values": dict(values)})
     def set_plant_params(self, values: Mapping[str, float]) -> None:
         checked = self._check(self.plant.parameters, values, "plant")
         structural = any(not p.live and p.name in checked for p in self.plant.parameters)
@@ -820,6 +906,7 @@ class Simulation:
             self.plant.params = new
             self.controller.plant_changed(self.plant)
 
+    @_records("controller_params", lambda values: {"values": dict(values)})
     def set_controller_params(self, values: Mapping[str, float]) -> None:
         checked = self._check(self.controller.parameters, values, "controller")
         # A value given again unchanged (an action's result names the scheme) changes nothing:
@@ -867,6 +954,8 @@ class Simulation:
         except ParameterError as exc:
             raise ConfigError(f"{where}.{exc.name}", exc.message) from None
 
+    @_records("controller", lambda cls, params=None: {
+        "name": cls.name, "params": None if params is None else dict(params)})
     def set_controller(
         self, cls: type[Controller], params: Mapping[str, float] | None = None
     ) -> None:
@@ -904,6 +993,8 @@ class Simulation:
         if sig is not None:
             self._take_over(sig)
 
+    @_records("plant", lambda cls, params=None: {
+        "name": cls.name, "params": None if params is None else dict(params)})
     def set_plant(self, cls: type[Plant], params: Mapping[str, float] | None = None) -> None:
         """Swap the plant or rebuild it after a structural change.
 
@@ -952,6 +1043,7 @@ class Simulation:
         if sig is not None:
             self._take_over(sig)
 
+    @_records("pairing", lambda loops: {"loops": [list(p) for p in loops]})
     def set_pairing(self, loops: tuple[tuple[str, str], ...]) -> None:
         """Choose which PV each MV controls (seed 2.2.2); bumpless in Auto."""
         mvs = [v.name for v in self.plant.inputs]
@@ -974,6 +1066,8 @@ class Simulation:
             raise ConfigError("pairing", f"{twice} is paired twice")
         self.set_structure(ControlStructure.from_pairs(loops))
 
+    @_records("structure", lambda structure: {"mvs": list(structure.mvs),
+                                              "cvs": list(structure.cvs)})
     def set_structure(self, structure: ControlStructure) -> None:
         """Choose the MVs the controller drives and the CVs it controls; bumpless in Auto.
 
@@ -1026,6 +1120,7 @@ class Simulation:
         self._log(text + ("; r and e now refer to the new process variables"
                           if len(structure.cvs) == 1 else ""))
 
+    @_records("signal", lambda target, signal: {"target": target, "signal": signal.to_dict()})
     def set_signal(self, target: str, signal: Signal) -> None:
         """Set a generator: ``setpoint:<pv>``, ``mv:<mv>`` or ``disturbance:<d>``."""
         if target not in self.signals:
@@ -1034,6 +1129,7 @@ class Simulation:
         self.signals[target] = signal
         self._log(f"signal {target}: {signal.describe()}")
 
+    @_records("bias", lambda mv, value: {"mv": mv, "value": float(value)})
     def set_bias(self, mv: str, value: float) -> None:
         if mv not in self.bias:
             raise ConfigError("mv", f"unknown manipulated variable {mv!r}")
@@ -1044,12 +1140,14 @@ class Simulation:
         if self.mode == "manual":
             self.u_hold = np.array([self.bias[v.name] for v in self.plant.inputs])
 
+    @_records("state", lambda x: {"x": np.asarray(x, dtype=float).tolist()})
     def set_state(self, x: np.ndarray) -> None:
         x = np.asarray(x, dtype=float)
         if x.shape != self.x.shape or not np.all(np.isfinite(x)):
             raise ConfigError("x", f"expected {self.x.size} finite values")
         self.x = x.copy()
 
+    @_records("clear", lambda: {})
     def clear(self) -> None:
         """Erase the history and restart from the initial state at t = 0."""
         self.k = 0
@@ -1079,6 +1177,7 @@ class Simulation:
         s._delay = copy.copy(self._delay)
         s.history = self.history.snapshot()
         s.events = list(self.events)
+        s.changes = list(self.changes)
         s._builds, s._prebuilt = {}, {}
         return s
 

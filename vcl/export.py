@@ -17,6 +17,7 @@ from datetime import UTC, datetime
 import numpy as np
 
 from .engine import Simulation
+from .recording import RUN_LINE, LabRef, run_file
 
 __all__ = ["to_csv", "to_ascii", "header_lines", "column_info", "export_filename"]
 
@@ -58,9 +59,9 @@ def _num(v: float) -> str:
 
 
 def header_lines(sim: Simulation, now: datetime | None = None,
-                 lab: Sequence[str] = ()) -> list[str]:
+                 lab: Sequence[str] = (), run_lab: LabRef | None = None) -> list[str]:
     """The ``#`` comment lines that open both export formats; ``lab``: the session's lab lines
-    (`vcl.labs.export_lines`, without their ``# ``)."""
+    (`vcl.labs.export_lines`, without their ``# ``); ``run_lab``: the lab its run file names."""
     now = now or datetime.now(UTC)
     p, c = sim.plant, sim.controller
     lines = [
@@ -98,6 +99,8 @@ def header_lines(sim: Simulation, now: datetime | None = None,
         # The values above are those at export time; the run may have started with others.
         lines.append("# changes during the run (the values above are those at export time):")
         lines += [f"# at t = {_num(t)} s: {text}" for t, text in sim.events]
+    # The run as a run file (vcl.recording): `vcl replay` and the page replay an export too.
+    lines.append(f"# {RUN_LINE}{run_file(sim, run_lab).model_dump_json()}")
     columns = sim.history.all_columns()
     for info in column_info(sim, columns):
         unit = f" [{info['unit']}]" if info["unit"] else ""
@@ -108,7 +111,8 @@ def header_lines(sim: Simulation, now: datetime | None = None,
     return lines
 
 
-def to_csv(sim: Simulation, now: datetime | None = None, lab: Sequence[str] = ()) -> str:
+def to_csv(sim: Simulation, now: datetime | None = None, lab: Sequence[str] = (),
+           run_lab: LabRef | None = None) -> str:
     """The run as CSV: header comments, the header row, then the data (NaN as an empty cell).
 
     Parameters
@@ -119,10 +123,12 @@ def to_csv(sim: Simulation, now: datetime | None = None, lab: Sequence[str] = ()
         Export time written in the header; the current UTC time when omitted.
     lab
         Lines that say which lab the run belongs to (`vcl.labs.export_lines`).
+    run_lab
+        The lab its run file names (`vcl.recording.LabRef`).
     """
     cols, data = sim.history.table()
     buf = io.StringIO()
-    buf.write("\n".join(header_lines(sim, now, lab)) + "\n")
+    buf.write("\n".join(header_lines(sim, now, lab, run_lab)) + "\n")
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(cols)
     # NaN marks a column that did not exist in that part of the run (r and e in Manual).
@@ -132,11 +138,11 @@ def to_csv(sim: Simulation, now: datetime | None = None, lab: Sequence[str] = ()
 
 
 def to_ascii(sim: Simulation, now: datetime | None = None, width: int = 15,
-             lab: Sequence[str] = ()) -> str:
+             lab: Sequence[str] = (), run_lab: LabRef | None = None) -> str:
     """The run as fixed-width text columns (the same header comments; NaN written as ``nan``)."""
     cols, data = sim.history.table()
     out = io.StringIO()
-    out.write("\n".join(header_lines(sim, now, lab)) + "\n")
+    out.write("\n".join(header_lines(sim, now, lab, run_lab)) + "\n")
     width = max(width, max((len(c) for c in cols), default=0) + 1)
     out.write("".join(c.rjust(width) for c in cols).rstrip() + "\n")
     fmt = f"%{width}.8g"

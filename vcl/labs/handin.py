@@ -8,6 +8,7 @@ from pathlib import Path
 
 from ..engine import Simulation
 from ..export import to_ascii, to_csv
+from ..recording import LabRef
 from .checks import check_run
 from .lab import Lab, export_lines
 from .signing import load_secret, secret_path, sign
@@ -30,11 +31,14 @@ def handin(sim: Simulation, fmt: str, now: datetime, lab: Lab, student: str | No
     """The signed export of a session's run (a snapshot: this runs in a worker thread).
 
     Its header names the lab, its file's hash, the student and the draws, then one line per
-    check with its verdict on the run as exported; the last line is the HMAC signature.
+    check with its verdict on the run as exported, and the run file (which names the lab too);
+    the last line is the HMAC signature.
     """
     lines = export_lines(lab, student, draws, seed_from)
     if lab.file.checks:
         for r in check_run(sim, lab.file.checks):
             lines.append(f"check: {r.label}: {r.status} ({r.text})")
-    text = (to_csv if fmt == "csv" else to_ascii)(sim, now, lab=lines)
+    ref = LabRef(name=lab.name, title=lab.title, sha256=lab.sha256 or None, student=student,
+                 draws=dict(draws))
+    text = (to_csv if fmt == "csv" else to_ascii)(sim, now, lab=lines, run_lab=ref)
     return sign(text, server_secret())
