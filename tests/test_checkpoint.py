@@ -96,3 +96,18 @@ def test_the_redis_memory_figure_of_docs_deploy():
     text = (Path(__file__).parents[1] / "docs" / "deploy.md").read_text(encoding="utf-8")
     assert f"{len(cols)} recorded columns" in text and "6.4 kB a second" in text
     assert f"{body * 3600 / 1e6:.0f} MB an hour" in text
+
+
+def test_set_point_tracking_off_survives_a_restore():
+    # With tracking off the loop closes on the set point typed in Manual, not on the PV: a
+    # restore that forgot the option would close at e = 0 and run another course.
+    a = Simulation(REG.plant("dc_motor")(), REG.controller("pid")())
+    a.set_setpoint_tracking(False)
+    a.set_bias("V", 5.0)
+    a.advance(400)
+    cp, blocks = _saved(a)
+    b = restore(cp, blocks, REG)
+    assert not b.track_setpoint
+    for sim in (a, b):
+        sim.set_mode("auto")
+    np.testing.assert_allclose(b.advance(800), a.advance(800), rtol=0, atol=1e-12)

@@ -213,3 +213,17 @@ def test_lab_new_writes_the_example_and_check_reads_it(tmp_path, capsys):
     target.write_text(EXAMPLE.replace('name = "pi2"', 'name = "pi3"'), encoding="utf-8")
     assert main(["lab", "check", str(target)]) == 1
     assert "controller.name: unknown controller 'pi3'" in capsys.readouterr().err
+
+
+def test_a_lab_sets_and_may_lock_set_point_tracking(tmp_path, registry):
+    lab = load_lab(_write(tmp_path, "hw", 'title = "t"\ntracking = false\n'), registry)
+    sim, _ = lab.build(registry, "session:x")
+    assert not sim.track_setpoint and "tracking" not in lab.rules.describe(sim)
+    lab.rules.check_tracking(True)  # a start value: free
+    text = 'title = "t"\ntracking = { value = false, locked = true }\n'
+    lab = load_lab(_write(tmp_path, "hw", text), registry)
+    sim, _ = lab.build(registry, "session:x")
+    assert not sim.track_setpoint and lab.rules.describe(sim)["tracking"] is False
+    lab.rules.check_tracking(False)  # no change
+    with pytest.raises(LabLocked, match="set point tracking in Manual"):
+        lab.rules.check_tracking(True)

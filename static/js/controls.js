@@ -48,6 +48,7 @@ export function lockSummary(locks, state = null) {
   if (locks.mode) words.push(`${locks.mode === "auto" ? "Auto" : "Manual"} only`);
   if (locks.plant) words.push(`plant ${locks.plant} only`);
   if (locks.controller) words.push(`controller ${locks.controller} only`);
+  if (locks.tracking !== undefined) words.push(`set point tracking ${locks.tracking ? "on" : "off"}`);
   if (locks.pairing) words.push("pairing fixed");
   if (locks.speed !== undefined) words.push(`speed ${locks.speed}× fixed`);
   if (locks.signals?.length) words.push(`${locks.signals.map((t) => t.replace(":", " ")).join(", ")} fixed`);

@@ -18,6 +18,8 @@ function start() {
   document.addEventListener("vcl:state", (ev) => {
     const state = ev.detail;
     box.checked = state.setpoint_tracking !== false;
+    // A lab may fix it (state.locks.tracking, `Rules.check_tracking`): the server refuses a switch.
+    box.disabled = state.locks?.tracking !== undefined;
     if (prev && prev.mode === "manual" && state.mode === "auto" && !box.checked) {
       const moved = Object.keys(state.bias ?? {}).filter((mv) => {
         const a = prev.bias?.[mv];

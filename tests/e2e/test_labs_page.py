@@ -74,7 +74,8 @@ def test_a_locked_plant_and_controller_leave_their_parameters_free(lab_page):
 
 
 # ---------------------------------------------------------------------------- a folder of labs
-HOMEWORK = EXAMPLE.replace('tabs = ["analysis"]', 'tabs = ["analysis", "plant"]')
+HOMEWORK = EXAMPLE.replace('tabs = ["analysis"]', 'tabs = ["analysis", "plant"]').replace(
+    "# tracking = {", "tracking = {")
 BROKEN = 'title = "Broken"\n[plant]\nname = "fopdt"\n[plant.params]\ntau = { valu = 3 }\n'
 
 
@@ -172,6 +173,10 @@ def test_a_lab_page_shows_and_enforces_its_file(browser, labs_server):
         assert _sent_by_hand(page, {"type": "set_mode", "mode": "manual"}).endswith(
             "locked by the instructor")
         assert page.locator("#gen-kind").is_disabled()  # the scenario's set point is fixed
+        box = page.get_by_role("checkbox", name="Set point tracks PV in Manual")
+        assert box.is_disabled() and not box.is_checked()  # the lab fixes tracking off
+        assert _sent_by_hand(page, {"type": "set_tracking", "on": True}) == (
+            "set point tracking in Manual (off) is locked by the instructor")
         # The student's draw: the same name gives the same gain in another session.
         k = state(page, "plant_params.K")
         assert not errors, errors

@@ -32,6 +32,7 @@ seed = "name"
 
 mode = { value = "auto", locked = true }   # the loop stays closed
 speed = 5.0                                # a start value (free)
+# tracking = { value = false, locked = true } # closing the loop keeps the set point typed in Manual
 # Keys of the top level come before the first [table]: TOML puts later keys in that table.
 
 [plant]

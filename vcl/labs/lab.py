@@ -61,6 +61,7 @@ class Rules:
         self.plant_lock = f.plant.name if f.plant.locked else None
         self.controller_lock = f.controller.name if f.controller.locked else None
         self.mode_lock = f.mode.value if f.mode.locked else None
+        self.tracking_lock = f.tracking.value if f.tracking.locked else None
         self.pairing_locked = f.pairing.locked
         self.speed_lock = f.speed.value if f.speed.locked else None
         self.signal_locks = frozenset(t for t, s in f.signals.items() if s.locked)
@@ -107,6 +108,11 @@ class Rules:
         if self.mode_lock is not None and mode != self.mode_lock:
             raise LabLocked("mode", f"the mode ({self.mode_lock})")
 
+    def check_tracking(self, on: bool) -> None:
+        if self.tracking_lock is not None and on != self.tracking_lock:
+            state = "on" if self.tracking_lock else "off"
+            raise LabLocked("on", f"set point tracking in Manual ({state})")
+
     def check_pairing(self, what: str = "the pairing") -> None:
         if self.pairing_locked:
             raise LabLocked("pairing", what)
@@ -140,6 +146,8 @@ class Rules:
             out["controller"] = self.controller_lock
         if self.mode_lock:
             out["mode"] = self.mode_lock
+        if self.tracking_lock is not None:
+            out["tracking"] = self.tracking_lock
         if self.pairing_locked:
             out["pairing"] = True
         if self.speed_lock is not None:
@@ -279,6 +287,7 @@ class Lab:
             sim.set_pairing(tuple(f.pairing.value))
         for target, item in f.signals.items():
             sim.set_signal(target, Signal(**item.model_dump(exclude={"locked"})))
+        sim.set_setpoint_tracking(f.tracking.value)
         if f.mode.value == "auto":
             sim.set_mode("auto")
         sim.events.clear()  # the lab's start is the configuration, not changes during the run

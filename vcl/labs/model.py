@@ -16,7 +16,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_valida
 from ..protocol import SignalModel
 
 __all__ = [
-    "LabFile", "ParamRule", "ModuleSection", "ModeItem", "SpeedItem", "PairingItem",
+    "LabFile", "ParamRule", "ModuleSection", "ModeItem", "TrackingItem", "SpeedItem", "PairingItem",
     "SignalItem", "Hide", "CheckSpec", "TABS", "PANELS", "GRAPHS", "METRICS",
 ]
 
@@ -107,6 +107,13 @@ class ModeItem(_Model):
     locked: bool = False
 
 
+class TrackingItem(_Model):
+    """"Set point tracks PV in Manual" (on by default); locked: students cannot switch it."""
+
+    value: bool = True
+    locked: bool = False
+
+
 class SpeedItem(_Model):
     value: Annotated[float, Field(ge=0, le=1000, allow_inf_nan=False)] = 1.0
     locked: bool = False
@@ -183,6 +190,8 @@ class LabFile(_Model):
     plant: ModuleSection = Field(default_factory=ModuleSection)
     controller: ModuleSection = Field(default_factory=ModuleSection)
     mode: _item(ModeItem) = Field(default_factory=ModeItem)  # type: ignore[valid-type]
+    tracking: _item(TrackingItem) = Field(  # type: ignore[valid-type]
+        default_factory=TrackingItem)
     speed: _item(SpeedItem) = Field(default_factory=SpeedItem)  # type: ignore[valid-type]
     pairing: _item(PairingItem) = Field(default_factory=PairingItem)  # type: ignore[valid-type]
     signals: dict[Annotated[str, Field(pattern=r"^(setpoint|mv|disturbance):[A-Za-z_]\w*$")],

@@ -55,6 +55,7 @@ class Checkpoint(BaseModel):
     controller: str
     controller_params: dict[str, float]
     mode: Literal["manual", "auto"]
+    setpoint_tracking: bool = True  # absent in checkpoints of before it was kept: the default
     mvs: list[str]
     cvs: list[str]
     signals: dict[str, dict[str, Any]]
@@ -87,7 +88,8 @@ def capture(sim: Simulation, rows: int, **page: Any) -> Checkpoint:
     return Checkpoint(
         plant=sim.plant.name, plant_params=dict(sim.plant.params),
         controller=sim.controller.name, controller_params=dict(sim.controller.params),
-        mode=sim.mode, mvs=list(sim.structure.mvs), cvs=list(sim.structure.cvs),
+        mode=sim.mode, setpoint_tracking=sim.track_setpoint,
+        mvs=list(sim.structure.mvs), cvs=list(sim.structure.cvs),
         signals={k: dataclasses.asdict(v) for k, v in sim.signals.items()},
         bias=dict(sim.bias), settings=dataclasses.asdict(sim.settings),
         events=[(float(t), str(e)) for t, e in sim.events], rows=rows, **d, **page)
@@ -111,6 +113,7 @@ def restore(cp: Checkpoint, blocks: list[tuple[Block, np.ndarray]],
         if target in sim.signals:
             sim.signals[target] = Signal(**fields)
     sim.bias.update({k: v for k, v in cp.bias.items() if k in sim.bias})
+    sim.set_setpoint_tracking(cp.setpoint_tracking)
     if cp.mode != sim.mode:
         sim.set_mode(cp.mode)
     sim.restore_dynamic(cp.model_dump(include={

@@ -60,6 +60,7 @@ async def handle(session: Session, msg: Any) -> None:
         case pm.SetMode():
             await _on_set_mode(session, msg)
         case pm.SetTracking():
+            session.lab.rules.check_tracking(msg.on)
             session.sim.set_setpoint_tracking(msg.on)
             session.changed()
         case pm.SetPairing():
