@@ -33,16 +33,7 @@ async def follow(conn: Connection, manager: SessionManager, catalog: dict[str, A
     lecture.tell_owner()  # the instructor sees one more follower
     lecture.session.request_analysis(delay=0.0)  # the newcomer's Analysis tab, relayed
     try:
-        while not conn.closing:
-            await conn.room()
-            raw = await conn.receive()
-            if raw is None:
-                return None
-            if not conn.admit(raw):
-                continue
-            msg = conn.parse(raw)
-            if msg is None:
-                continue
+        while (msg := await conn.next_message()) is not None:
             if isinstance(msg, Ping):
                 conn.send(msgs.Pong(t=lecture.session.sim.t))
             elif isinstance(msg, Fork):

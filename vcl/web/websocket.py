@@ -183,21 +183,31 @@ class Connection:
             self.error(exc.field, exc.message, _request_type(raw))
             return None
 
+    async def next_message(self) -> object | None:
+        """The next valid inbound message; None when the client has gone or the connection
+        closes. A message over the limits or malformed is answered with an error and skipped;
+        a client that does not read its answers is not read either (`room`)."""
+        while not self.closing:
+            await self.room()
+            if self.closing:
+                break
+            raw = await self.receive()
+            if raw is None:
+                break
+            if self.admit(raw):
+                msg = self.parse(raw)
+                if msg is not None:
+                    return msg
+        return None
+
 
 async def _hello(conn: Connection) -> Hello | None:
     """The client's hello; None when it left first. Anything else gets an error."""
-    while True:
-        raw = await conn.receive()
-        if raw is None:
-            return None
-        if not conn.admit(raw):
-            continue
-        msg = conn.parse(raw)
-        if msg is None:
-            continue
+    while (msg := await conn.next_message()) is not None:
         if isinstance(msg, Hello):
             return msg
         conn.error("type", "the first message must be hello", getattr(msg, "type", None))
+    return None
 
 
 async def _lab_of(conn: Connection, manager: SessionManager, hello: Hello) -> Lab | None:
@@ -294,18 +304,7 @@ async def websocket(
     session: Session | None = None
     try:
         session = await _handshake(conn, manager, catalog)
-        while session is not None and not conn.closing:
-            await conn.room()  # a client that does not read its answers is not read either
-            if conn.closing:
-                break
-            raw = await conn.receive()
-            if raw is None:
-                break
-            if not conn.admit(raw):
-                continue
-            msg = conn.parse(raw)
-            if msg is None:
-                continue
+        while session is not None and (msg := await conn.next_message()) is not None:
             try:
                 await session.handle(msg)
             except HANDLED_ERRORS as exc:
