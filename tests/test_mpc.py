@@ -90,6 +90,58 @@ def test_bounds_are_respected_and_said():
     assert np.max(np.abs(np.diff(data[:, cols.index("F")]))) <= 0.002 + 1e-9
 
 
+def test_every_constrained_sample_of_a_closed_loop_is_scipys_bounded_least_squares():
+    """daqp is warm-started from the last sample's active set: along a closed loop whose
+    active bounds come and go, every sample's moves are those of scipy's lsq_linear (bvls) on
+    the same problem (box bounds on the moves: a bounded linear least-squares problem)."""
+    from scipy.optimize import lsq_linear
+
+    sim = cstr_loop({"row": 2, "umax_Tc": 302.0, "umin_Tc": 298.5, "umax_F": 0.101})
+    ctrl = sim.controller
+    sim.set_signal("setpoint:c", Signal("step", offset=at(sim, "c", 0.9), amplitude=-0.03,
+                                        start=2))
+    sim.set_signal("setpoint:h", Signal("sine", offset=at(sim, "h", 0.9), amplitude=0.01,
+                                        period=40.0))
+    lo, hi = np.array([298.5, -np.inf]), np.array([302.0, 0.101])
+    seen, active, worst, n = None, set(), 0.0, 0
+    for _ in range(200):
+        sim.advance(1000)  # one sample (Ts = 1 min, dt = 1 ms)
+        if ctrl._last is None or ctrl._last is seen or ctrl._last[1] is None:
+            continue
+        seen = ctrl._last
+        n += 1
+        v, U, _ = seen
+        law = ctrl._law
+        th = ctrl._fast.T @ v
+        ref = lsq_linear(law.Au, -law.Ath @ th, bounds=(np.tile(lo, law.Nc),
+                                                       np.tile(hi, law.Nc)),
+                         method="bvls", tol=1e-14)
+        worst = max(worst, float(np.max(np.abs(U - ref.x) / (1 + np.abs(ref.x)))))
+        active.add(tuple(np.isclose(ref.x, np.tile(lo, law.Nc))
+                         | np.isclose(ref.x, np.tile(hi, law.Nc))))
+    assert n >= 100 and len(active) >= 4, (n, active)  # the active set changed on the way
+    assert worst < 1e-9, worst
+
+
+def test_a_copy_of_the_loop_samples_with_its_own_qp():
+    """A lecture's fork copies the simulation: its MPC builds its own daqp workspace (shared,
+    two loops would overwrite each other's problem), and both go on as the original would."""
+    from vcl.sessions.lecture import fork_simulation
+
+    sim = cstr_loop({"row": 2, "umax_Tc": 302.0, "umin_Tc": 298.5, "umax_F": 0.101})
+    sim.set_signal("setpoint:c", Signal("step", offset=at(sim, "c", 0.9), amplitude=-0.03,
+                                        start=2))
+    sim.advance(20000)
+    fork = fork_simulation(sim)
+    for _ in range(20):  # interleaved, as two sessions' samples are
+        sim.advance(1000)
+        fork.advance(1000)
+    assert fork.controller._qp is not sim.controller._qp
+    a, b = sim.history.table()[1], fork.history.table()[1]
+    assert a.shape == b.shape
+    np.testing.assert_array_equal(a, b)
+
+
 def test_a_qp_that_cannot_be_solved_holds_the_last_move_and_says_why():
     """An upper bound below the coolant temperature now, reachable only at 0.1 K per sample:
     no first move meets both bounds."""

@@ -394,3 +394,36 @@ def test_printed_incremental_estimator_telescopes():
         # After the steps, mem.d = d̂(k) was formed from y(k-1) = mem.y2 and x̂(k-1) = mem.x1.
         closed = d0 + Ld @ (mem.y2 - y0 - C @ (mem.x1 - x0))
         assert np.allclose(mem.d, closed, atol=1e-12) == telescopes
+
+
+def test_a_soft_output_bound_that_holds_is_named_with_its_step():
+    """With a high price the soft bound holds exactly (an exact penalty): no slack, the bound
+    active, named with the first step of the horizon where it binds; SLSQP on the problem with
+    the bound hard agrees."""
+    law = cstr_law(1, Np=12, Nc=3)
+    b = Bounds(np.full(2, -INF), np.full(2, INF), np.full(2, 1e6),  # (SLSQP: no inf rates)
+               np.full(3, -INF), np.array([INF, INF, 0.02]), rho=1e6)
+    th = _random_theta(law, 3, scale=0.3)
+    free = law.Phi @ (law.K @ th) + law.Gy @ th
+    assert free.reshape(12, 3)[:, 2].max() > 0.03  # the unconstrained prediction breaks it
+    sol = QP(law, b, "daqp", cv_names=("c", "T", "h")).solve(th, np.zeros(2), b)
+    assert sol.ok and np.all(sol.slack < 1e-9)
+    Y = (law.Phi @ sol.U + law.Gy @ th).reshape(12, 3)
+    first = int(np.argmax(Y[:, 2] > 0.02 - 1e-7))
+    assert f"h at its soft upper bound from step {first + 1} of the horizon" in sol.active
+    # The same problem with the bound hard, in SLSQP (analytic gradients).
+    rows = law.Phi[2::3]
+    free_h = (law.Gy @ th)[2::3]
+
+    def cost(U):
+        res = law.Au @ U + law.Ath @ th
+        return res @ res
+
+    ref = minimize(cost, np.zeros(6), jac=lambda U: 2 * law.Au.T @ (law.Au @ U + law.Ath @ th),
+                   method="SLSQP", constraints=[{"type": "ineq",
+                                                 "fun": lambda U: 0.02 - free_h - rows @ U,
+                                                 "jac": lambda U: -rows}],
+                   options={"ftol": 1e-14, "maxiter": 1000})
+    assert np.all(0.02 - free_h - rows @ ref.x >= -1e-9)
+    assert cost(sol.U) <= ref.fun * (1 + 1e-9)
+    np.testing.assert_allclose(sol.U, ref.x, atol=1e-5)

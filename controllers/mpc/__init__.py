@@ -211,6 +211,7 @@ class MPC(Controller):
         self._m: np.ndarray | None = None  # the law's memory, packed (`core.FastStep`)
         self._fast = self._fast_law = None
         self._seen = None
+        self._bounded = False
         self._last = None
         self._x_zero = np.zeros(len(plant.states))
         self._first = True
@@ -250,6 +251,16 @@ class MPC(Controller):
                 raise ParameterError("estimator", f"estimator 'none' needs the plant state, "
                                      f"which {plant.name} neither measures nor outputs: "
                                      "choose the standard or the incremental estimator")
+
+    def __copy__(self) -> MPC:
+        """A copy (a snapshot's, a lecture fork's) gets its own QP at its next sample: daqp's
+        workspace is state that two loops sampling at once must not share."""
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        if "_qp" in new.__dict__:
+            new._qp = new._qp_key = new._qp_ready = None
+            new._seen = None  # refreshed (and a QP built) at the next sample
+        return new
 
     def _state_known(self, plant) -> bool:
         return bool(plant.measurable_state) or self._x_from_y is not None
@@ -338,7 +349,7 @@ class MPC(Controller):
         key = (b.kinds, int(self.params["solver"]))
         if self._qp is None or self._qp_key != key:
             self._qp = QP(law, b, SOLVER_NAMES[key[1]], tuple(self.structure.mvs),
-                          tuple(self.structure.cvs))
+                          tuple(self.structure.cvs), fast=self._fast)
             self._qp_key = key
         return self._qp
 
@@ -401,47 +412,21 @@ class MPC(Controller):
             if self._notes:
                 self._notes = []
         else:
-            th = F.T @ v
-            u1 = self._m[F.u1]
-            U = law.K @ th
-            if self._within(U, u1, th):
-                # The unconstrained optimum meets every bound, so it is the QP's optimum too
-                # (a convex problem): no solve.
-                sol = None
-                if self._notes:
+            sol = self._qp_ready.solve_v(v, self._bounds, self._packed)
+            if sol.ok:
+                U = sol.U
+                if sol.active:
+                    self._notes = [f"t = {sig.t:.4g}: " + "; ".join(sol.active) + "."]
+                elif self._notes:
                     self._notes = []
             else:
-                sol = self._qp_ready.solve(th, u1, self._bounds, self._packed)
-            if sol is None:
-                pass
-            elif sol.ok:
-                U = sol.U
-                self._notes = ([f"t = {sig.t:.4g}: " + "; ".join(sol.active) + "."]
-                               if sol.active else [])
-            else:
-                U = np.tile(u1, law.Nc)
+                U = np.tile(self._m[F.u1], law.Nc)
                 self._notes = [f"t = {sig.t:.4g} (sample {self._k}): the QP could not be "
                                f"solved ({sol.status}); the last feasible move is held."]
             u = U[:len(self.mv_idx)]
         self._last = (v, U, u)
         self._m = F.N @ v + F.Nu @ u
         return u
-
-    def _within(self, U: np.ndarray, u1: np.ndarray, th: np.ndarray) -> bool:
-        """Whether the moves ``U`` meet every hard bound and keep the predicted CVs within
-        their soft bounds."""
-        b = self._bounds
-        Um = U.reshape(-1, len(u1))
-        if (Um > b.u_max).any() or (Um < b.u_min).any():
-            return False
-        if self._qp_ready.rate and (np.abs(np.diff(np.vstack([u1, Um]), axis=0))
-                                    > b.du_max).any():
-            return False
-        if self._qp_ready.out:
-            Y = (self._law.Phi @ U + self._law.Gy @ th).reshape(-1, len(b.y_max))
-            if (Y > b.y_max).any() or (Y < b.y_min).any():
-                return False
-        return True
 
     def _zeros(self):
         n, nu, ny = self._law.model.sizes
@@ -487,7 +472,7 @@ class MPC(Controller):
 
     def notes(self) -> list[str]:
         out = [*super().notes(), *self._notes]
-        if self._seen is not None and self._bounded:
+        if self._bounded:
             out.append("The Analysis tab shows the unconstrained law: while a bound is active "
                        "the real loop differs from it.")
         return out

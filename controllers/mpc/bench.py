@@ -4,12 +4,14 @@ The issue's targets (CSTR, Np = 12, Nc = 3): one unconstrained sample <= 20 us, 
 sample <= 100 us including the estimator, the 48 x 2 x 2 replication under 2 minutes on two
 cores. A sample is `MPC.step` as the engine calls it (the signals built once, outside the
 timing), on the nonlinear reactor linearised at its steady state, row 2 (method I with the
-standard estimator). Each figure is the median over repeated batches; the load average is
-reported beside them, since other work on the machine slows every one of them.
+standard estimator). Each figure is the median over repeated batches, in wall-clock time and
+in the process's CPU time (which a loaded machine's preemptions do not inflate); the load
+average is reported beside them, since other work on the machine slows every one of them.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import statistics
 import time
@@ -34,12 +36,15 @@ class MPCBench:
     workers: int
     load: tuple[float, float, float]
     solver: str = "daqp"
+    #: the same three samples in CPU time of the process
+    cpu_us: tuple[float, float, float] = (math.nan, math.nan, math.nan)
 
     def as_dict(self) -> dict:
         return asdict(self)
 
 
-def _sample_us(params: dict[str, float], batches: int, per: int) -> tuple[float, int]:
+def _sample_us(params: dict[str, float], batches: int,
+               per: int) -> tuple[float, float, int]:
     import numpy as np
 
     from vcl.engine import Simulation
@@ -62,26 +67,27 @@ def _sample_us(params: dict[str, float], batches: int, per: int) -> tuple[float,
     ctrl.step(sig)
     active = sum(len(n.split(";")) for n in ctrl.notes() if "bound" in n or "rate" in n)
     m = ctrl._m.copy()
-    times = []
+    times, cpu = [], []
     for _ in range(batches):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         for _ in range(per):
             ctrl._m = m  # the same sample each time (its memory restored)
             ctrl.step(sig)
         times.append((time.perf_counter() - t) / per * 1e6)
+        cpu.append((time.process_time() - c) / per * 1e6)
     assert np.all(np.isfinite(ctrl._m))
-    return statistics.median(times), active
+    return statistics.median(times), statistics.median(cpu), active
 
 
 def mpc_bench(replication: bool = True, workers: int | None = None, quick: bool = False,
               progress: Callable[[str], None] = lambda s: None) -> MPCBench:
     batches, per = (5, 200) if quick else (15, 1000)
     progress("mpc: unconstrained sample ...")
-    free, _ = _sample_us({}, batches, per)
+    free, free_cpu, _ = _sample_us({}, batches, per)
     progress("mpc: constrained sample ...")
-    boxed, active = _sample_us(BOXED, batches, per)
+    boxed, boxed_cpu, active = _sample_us(BOXED, batches, per)
     progress("mpc: constrained sample with soft output bounds ...")
-    soft, _ = _sample_us(SOFT, batches, per)
+    soft, soft_cpu, _ = _sample_us(SOFT, batches, per)
     rep = None
     workers = workers or os.cpu_count() or 1
     if replication:
@@ -91,16 +97,20 @@ def mpc_bench(replication: bool = True, workers: int | None = None, quick: bool 
         t = time.perf_counter()
         run_all(workers=workers, progress=False)
         rep = time.perf_counter() - t
-    return MPCBench(free, boxed, soft, active, rep, workers, os.getloadavg())
+    return MPCBench(free, boxed, soft, active, rep, workers, os.getloadavg(),
+                    cpu_us=(free_cpu, boxed_cpu, soft_cpu))
 
 
 def format_mpc(res: MPCBench) -> str:
+    fc, bc, sc = res.cpu_us
     lines = [
         "MPC on the CSTR (Np = 12, Nc = 3, row 2: method I with the standard estimator)",
-        f"  one unconstrained sample       {res.unconstrained_us:8.1f} us   (target <= 20 us)",
-        f"  one constrained sample (daqp)  {res.constrained_us:8.1f} us   (target <= 100 us; "
-        f"{res.active_bounds} bounds active)",
-        f"  ... with soft output bounds    {res.soft_outputs_us:8.1f} us",
+        "                                   wall      CPU",
+        f"  one unconstrained sample       {res.unconstrained_us:8.1f} {fc:8.1f} us   "
+        "(target <= 20 us)",
+        f"  one constrained sample (daqp)  {res.constrained_us:8.1f} {bc:8.1f} us   "
+        f"(target <= 100 us; {res.active_bounds} bounds active)",
+        f"  ... with soft output bounds    {res.soft_outputs_us:8.1f} {sc:8.1f} us",
     ]
     if res.replication_s is not None:
         lines.append(f"  Table 4-1 replication (192)    {res.replication_s:8.1f} s    "
