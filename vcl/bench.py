@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 import orjson
 
+from .bench_docs import machine
 from .engine import EngineSettings, Simulation
 from .launch import launch
 from .registry import Registry
@@ -308,6 +309,8 @@ class LadderPoint:
     errors: int
     server_cpu: float | None = None  # server CPU seconds per wall second during the window
     client_cpu: float | None = None  # the same for this process (all the clients)
+    gap_p99_ms: float | None = None  # frame interval over all clients, 99th percentile
+    fps: float | None = None  # frames a second a client receives, median over the clients
 
     @property
     def ok(self) -> bool:
@@ -315,22 +318,25 @@ class LadderPoint:
 
 
 async def _ladder_point(server: Server, n: int, cfg: BenchConfig) -> LadderPoint:
-    clients = [_Client(server.url) for _ in range(n)]
+    # Clients that decode only a frame's time: hundreds of them share the cores with the server.
+    clients = [_LightClient(server.url) for _ in range(n)]
     try:
-        for i in range(0, n, 25):  # connect in batches: a connect storm is not the point
-            await asyncio.gather(*(c.open(AUTO_SETUP) for c in clients[i : i + 25]))
+        await _open_all(clients, AUTO_SETUP)
         await asyncio.sleep(cfg.warmup)
         c0, p0, t0 = server.cpu(), time.process_time(), time.perf_counter()
         await asyncio.sleep(cfg.window)
         c1, p1, t1 = server.cpu(), time.process_time(), time.perf_counter()
         rates = np.array([c.rate(t0, t1) for c in clients])
         cpu = None if c0 is None or c1 is None else (c1 - c0) / (t1 - t0)
+        _, gap_p99, _ = _figures(clients, t0, t1)
+        fps = float(np.median([(j - i) / (t1 - t0)
+                               for i, j in (c._span(t0, t1) for c in clients)]))
     finally:
         await asyncio.gather(*(c.close() for c in clients))
     await asyncio.sleep(0.5)  # let the server drop the sessions
     return LadderPoint(n, float(np.median(rates)), float(np.percentile(rates, 10)),
                        float(rates.min()), sum(len(c.errors) for c in clients), cpu,
-                       (p1 - p0) / (t1 - t0))
+                       (p1 - p0) / (t1 - t0), gap_p99, fps)
 
 
 async def _capacity(server: Server, cfg: BenchConfig,
@@ -1266,7 +1272,7 @@ class Report:
             "analysis_stall": None if self.stall is None else asdict(self.stall),
             "compile_stall": None if self.compile_stall is None else asdict(self.compile_stall),
             "server_error": self.server_error,
-            "machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0]},
+            "machine": machine(),
         }
 
 
@@ -1344,11 +1350,13 @@ def format_report(rep: Report, cfg: BenchConfig) -> str:
     w = max(len(k) for k, _ in rows)
     lines = [f"{k.ljust(w)}  {v}" for k, v in rows]
     if rep.ladder:
-        lines += ["", "clients  median  p10    min    server CPU  client CPU",
+        lines += ["", "clients  median  p10    min    server CPU  client CPU  frames/s  "
+                  "interval p99",
                   f"         (simulated s per wall s over {cfg.window:g} s)  (CPU s per s)"]
         lines += [f"{p.clients:7d}  {p.median:.3f}   {p.p10:.3f}  {p.min:.3f}  "
                   + ("   -  " if p.server_cpu is None else f"{p.server_cpu:6.2f}")
                   + f"      {p.client_cpu or 0:6.2f}"
+                  + f"      {p.fps or 0:5.1f}  {p.gap_p99_ms or 0:7.0f} ms"
                   + ("" if p.ok else "  < 0.95") for p in rep.ladder]
     lines += ["", f"machine: {os.cpu_count()} CPUs, Python {sys.version.split()[0]}"]
     return "\n".join(lines)

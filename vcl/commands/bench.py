@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from collections.abc import Callable
 from typing import Any
+
+from ..bench_docs import machine
 
 __all__ = ["add_parser", "run"]
 
@@ -27,6 +28,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="skip the benchmarks that start a server")
     p.add_argument("--ladder", metavar="N,N,...", default=None,
                    help="numbers of concurrent clients to try (default 25,50,100,150,...)")
+    p.add_argument("--docs", action="store_true",
+                   help="rewrite the figures blocks of docs/*.md from the runs kept in "
+                   "docs/figures/*.json (`vcl bench ... --json > docs/figures/NAME.json`)")
     p.add_argument("--workers", type=_positive(int), default=1, metavar="N",
                    help="measure `vcl serve --workers N` (HAProxy in front of N processes) "
                    "instead of one process; needs haproxy")
@@ -97,6 +101,12 @@ def run(args: argparse.Namespace) -> int:
     def progress(text: str) -> None:
         print(text, file=sys.stderr, flush=True)
 
+    if args.docs:
+        from ..bench_docs import update_docs
+
+        for path in update_docs():
+            print(f"rewrote the figures of {path}")
+        return 0
     if args.mpc:
         return _mpc(args, progress)
     if args.redraw:
@@ -105,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
         return _modes(args, cfg, progress)
     rep = run_all(cfg, server=not args.no_server, progress=progress)
     if args.json:
-        print(json.dumps(rep.as_dict(), indent=2))
+        print(json.dumps(rep.as_dict() | {"workers": cfg.workers}, indent=2))
     else:
         print(format_report(rep, cfg))
     return 0
@@ -116,7 +126,7 @@ def _mpc(args: argparse.Namespace, progress: Callable[[str], None]) -> int:
 
     res = mpc_bench(replication=not args.mpc_no_replication, quick=args.quick,
                     progress=progress)
-    out = {"mpc": res.as_dict(), "machine": {"cpus": os.cpu_count()}}
+    out = {"mpc": res.as_dict(), "machine": machine()}
     print(json.dumps(out, indent=2) if args.json else format_mpc(res))
     return 0
 
@@ -131,7 +141,7 @@ def _redraw(args: argparse.Namespace, progress: Callable[[str], None]) -> int:
     except ImportError as exc:
         raise CommandError(f"--redraw needs playwright ({exc}): pip install 'vcl[test]'"
                            ) from None
-    out = {"redraw": res.as_dict(), "machine": {"cpus": os.cpu_count()}}
+    out = {"redraw": res.as_dict(), "machine": machine()}
     print(json.dumps(out, indent=2) if args.json else format_redraw(res))
     return 0
 
@@ -165,6 +175,6 @@ def _modes(args: argparse.Namespace, cfg: Any, progress: Callable[[str], None]) 
         ab = abuse(cfg, progress, names)
         out["abuse"] = ab.as_dict()
         text.append(format_abuse(ab))
-    out["machine"] = {"cpus": os.cpu_count(), "python": sys.version.split()[0]}
+    out["machine"] = machine()
     print(json.dumps(out, indent=2) if args.json else "\n\n".join(text))
     return 0

@@ -1,0 +1,164 @@
+"""The figures docs/ quotes from `vcl bench`, kept as the JSON of the run that measured them.
+
+A run is kept by ``vcl bench ... --json > docs/figures/NAME.json``; a Markdown file quotes it in
+a block::
+
+    <!-- figures NAME -->
+    ...the table, written by `vcl bench --docs`...
+    <!-- /figures -->
+
+`render` turns a kept run into its table, `update_docs` rewrites every block from its file,
+and tests/test_docs_figures.py fails when a block differs from what its file renders, so a
+figure in the docs is always the figure a run measured, with the commit, date and load of
+that run beside it.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import os
+import re
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+__all__ = ["machine", "render", "blocks", "update_docs", "FIGURES", "DOCS"]
+
+DOCS = Path(__file__).resolve().parent.parent / "docs"
+FIGURES = DOCS / "figures"
+
+_BLOCK = re.compile(r"(<!-- figures (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /figures -->)",
+                    re.S)
+
+MIB = 2**20
+
+
+def machine() -> dict[str, Any]:
+    """Where and when a run was measured: CPUs, Python, the commit, the date, the load."""
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).parent,
+                                capture_output=True, text=True, timeout=5).stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        commit = None
+    try:
+        load = [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        load = []
+    return {"cpus": os.cpu_count(), "python": sys.version.split()[0], "commit": commit,
+            "date": dt.datetime.now(dt.UTC).strftime("%Y-%m-%d"), "load": load}
+
+
+def _stamp(d: dict[str, Any], what: str) -> str:
+    m = d.get("machine", {})
+    load = m.get("load") or d.get("load_before") or []
+    return (f"{what}, at commit {m.get('commit') or '?'} on {m.get('date') or '?'}: "
+            f"{m.get('cpus', '?')} CPUs, load {', '.join(f'{x:g}' for x in load) or '?'} "
+            "(1, 5, 15 min) before the run.")
+
+
+def _table(head: tuple[str, ...], rows: list[tuple[str, ...]]) -> str:
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def _capacity(d: dict[str, Any]) -> str:
+    workers = d.get("workers", 1)
+    where = "one process" if workers == 1 else f"`vcl serve --workers {workers}` (HAProxy)"
+    ladder = d.get("ladder") or []
+    rows = [(str(p["clients"]), f"{p['median']:.3f}", f"{p['p10']:.3f}",
+             f"{p['fps']:.1f}" if p.get("fps") is not None else "-",
+             f"{p['gap_p99_ms']:.0f} ms" if p.get("gap_p99_ms") is not None else "-",
+             f"{p['server_cpu']:.2f}" if p.get("server_cpu") is not None else "-",
+             "yes" if p["ok"] else "**no**") for p in ladder]
+    out = [_stamp(d, f"`vcl bench` against {where}"), "",
+           _table(("sessions", "real time: median", "p10", "frames/s (median)",
+                   "frame interval p99", "server CPU (s per s)", "p10 >= 0.95"), rows)]
+    facts = [f"RK4 step of DC motor + PID through the engine: {d['step_us']['engine']:.2f} us "
+             f"(compiled kernel alone {d['step_us']['kernel']:.2f} us); one session runs at "
+             f"{d['realtime_factor']:.0f} x real time."]
+    if d.get("sessions_at_realtime") is not None:
+        facts.append(f"Sessions kept at real time: {d['sessions_at_realtime']} "
+                     "(the largest step of the ladder whose 10th percentile kept 0.95).")
+    if d.get("server_cpu_ms_per_session_second") is not None:
+        facts.append(f"Server CPU per session-second: {d['server_cpu_ms_per_session_second']:.2f}"
+                     f" ms, so a core to itself would hold about "
+                     f"{d['sessions_per_dedicated_core']} sessions.")
+    delay = d.get("delay_ms") or {}
+    if delay.get("median") is not None:
+        facts.append(f"From `set_params` to the first frame showing it: {delay['median']:.0f} ms "
+                     f"median, {delay['max']:.0f} ms at most.")
+    if d.get("server_error"):
+        facts.append(f"The server part stopped early: {d['server_error']}.")
+    return "\n".join(out) + "\n\n" + "\n".join(f"- {f}" for f in facts)
+
+
+def _soak(d: dict[str, Any]) -> str:
+    s = d["soak"]
+    rows = [
+        ("server RSS at start -> end", f"{s['rss_start'] / MIB:.1f} -> {s['rss_end'] / MIB:.1f}"
+         f" MiB ({(s['rss_end'] - s['rss_start']) / MIB:+.1f})", ""),
+        ("history recorded at start -> end", f"{s['history_start'] / MIB:.1f} -> "
+         f"{s['history_end'] / MIB:.1f} MiB", ""),
+        ("growth beyond the history", f"{s['excess_bytes'] / MIB:+.1f} MiB, "
+         f"{s['growth_percent']:+.1f} % of the start", "< 5 %"),
+        ("frame interval: largest, p99", f"{s['gap_max_ms']:.0f} ms, {s['gap_p99_ms']:.0f} ms",
+         "none > 250 ms"),
+        ("frame intervals over 250 ms", f"{s['gaps_over_250ms']}", ""),
+        ("real-time factor: p10, median", f"{s['p10']:.3f}, {s['median']:.3f}", ">= 0.95"),
+        ("server CPU", "-" if s["server_cpu"] is None else
+         f"{s['server_cpu']:.2f} s per s ({s['server_cpu'] / s['sessions'] * 1e3:.1f} ms per "
+         "session-second)", ""),
+    ]
+    what = (f"`vcl bench --soak`: {s['sessions']} sessions for {s['seconds'] / 60:.1f} min; "
+            f"load {', '.join(f'{x:g}' for x in s['load_after'])} after")
+    return _stamp(d, what) + "\n\n" + _table(("figure", "measured", "target"), rows)
+
+
+def _abuse(d: dict[str, Any]) -> str:
+    a = d["abuse"]
+    rows = []
+    for name, s in a["scenarios"].items():
+        rows.append((name.replace("_", " "), f"{s['p10']:.3f}" if s["ok"] or s["p10"] >= 0.95
+                     else f"**{s['p10']:.3f}**", f"{s['gap_p99_ms']:.0f} ms",
+                     f"{s['gap_max_ms']:.0f} ms", str(s["gaps_over_250ms"]),
+                     f"{s['rss_before'] / MIB:.0f} -> {s['rss_peak'] / MIB:.0f} MiB"))
+    what = (f"`vcl bench --abuse`: {a['victims']} victims; load "
+            f"{', '.join(f'{x:g}' for x in a['load_after'])} after")
+    return _stamp(d, what) + "\n\n" + _table(
+        ("scenario", "victims p10", "gap p99", "gap max", "gaps > 250 ms",
+         "server RSS before -> peak"), rows)
+
+
+_RENDER: dict[str, Callable[[dict[str, Any]], str]] = {
+    "capacity": _capacity, "soak": _soak, "abuse": _abuse}
+
+
+def render(name: str, folder: Path = FIGURES) -> str:
+    """The block of the kept run ``name`` (``docs/figures/NAME.json``): its table."""
+    d = json.loads((folder / f"{name}.json").read_text(encoding="utf-8"))
+    kind = next((k for k in _RENDER if name == k or name.startswith(k + "-")), None)
+    if kind is None:
+        raise ValueError(f"no table for figures {name!r}: the name starts with one of "
+                         f"{', '.join(_RENDER)}")
+    return _RENDER[kind](d) + "\n"
+
+
+def blocks(text: str) -> list[tuple[str, str]]:
+    """(name, body) of every figures block of a Markdown text."""
+    return [(m["name"], m["body"]) for m in _BLOCK.finditer(text)]
+
+
+def update_docs(docs: Path = DOCS, folder: Path = FIGURES) -> list[Path]:
+    """Rewrite every figures block of ``docs/*.md`` from its kept run; the files changed."""
+    changed = []
+    for path in sorted(docs.glob("*.md")):
+        text = path.read_text(encoding="utf-8")
+        new = _BLOCK.sub(lambda m: m[1] + render(m["name"], folder) + m[4], text)
+        if new != text:
+            path.write_text(new, encoding="utf-8")
+            changed.append(path)
+    return changed
