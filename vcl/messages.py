@@ -36,6 +36,15 @@ class Overruns(_Out):
     worst: float
 
 
+class ReplayState(_Out):
+    """A run file being played back (`vcl.recording`)."""
+
+    name: str
+    events: int
+    applied: int
+    t_end: float
+
+
 class State(_Out):
     """The whole configuration, sent after every change (and inside `Welcome`)."""
 
@@ -75,6 +84,8 @@ class State(_Out):
     overruns: Overruns
     #: Closing the loop sets each constant set point to its PV (on by default).
     setpoint_tracking: bool = True
+    #: A run file being played back, or None.
+    replay: ReplayState | None = None
 
 
 class Welcome(_Out):

@@ -29,10 +29,15 @@ from .registry import Registry
 from .signals import Signal
 
 __all__ = ["RunFile", "Start", "LabRef", "Event", "run_file", "replay", "Player",
-           "RunFileError", "load_run", "RUN_LINE"]
+           "RunFileError", "load_run", "RUN_LINE", "STRUCTURAL", "start_simulation"]
 
 #: The export line that carries the run file (after ``# ``): ``vcl replay EXPORT.csv`` reads it.
 RUN_LINE = "run file: "
+
+
+#: Events that may need a new compiled structure (the server rehearses them in a worker).
+STRUCTURAL = frozenset({"mode", "plant", "controller", "pairing", "structure", "plant_params",
+                        "controller_params", "clear"})
 
 
 class RunFileError(ValueError):
@@ -272,6 +277,9 @@ class Player:
         self.sim = sim if sim is not None else start_simulation(run, registry)
         self.next = 0
         self.on_speed = on_speed
+        #: Set when the user chose a speed during the playback: the run's own are then ignored.
+        self.own_speed = False
+        self.name = ""  # what the page calls it (the file's name)
         self._script()
 
     def _script(self) -> None:
@@ -294,29 +302,47 @@ class Player:
             return max(0, self.run.events[self.next].k - self.sim.k)
         return max(0, self.run.end_k - self.sim.k)
 
+    def due(self) -> Any:
+        """The next event if it applies at the present step, else None."""
+        if self.next >= len(self.run.events):
+            return None
+        ev = self.run.events[self.next]
+        if ev.k > self.sim.k:
+            return None
+        if ev.k < self.sim.k:
+            raise RunFileError(f"events[{self.next}]: step {ev.k} lies before step "
+                               f"{self.sim.k}, where the replay already is (the events must "
+                               "be in order)")
+        return ev
+
+    def prepare(self, ev: Any, sim: Simulation | None = None) -> None:
+        """What comes before ``ev`` at its step: the sample taken first in the recorded run."""
+        sim = sim or self.sim
+        if ev.after_sample and sim.sample_due():
+            sim._controller_sample()  # noqa: SLF001 - the recorded order: sample, then change
+
+    def apply(self, ev: Any, sim: Simulation | None = None) -> None:
+        """Make ``ev`` on ``sim`` (the player's, or a copy a worker rehearses it on)."""
+        try:
+            apply_event(sim or self.sim, ev, self.registry)
+        except (ConfigError, ValueError) as exc:
+            raise RunFileError(f"events[{self.run.events.index(ev)}] ({ev.kind} at t = "
+                               f"{ev.t:.6g} s) cannot be made here: {exc}") from None
+
+    def applied(self, ev: Any) -> None:
+        """``ev`` was made: go on to the next event."""
+        self.next += 1
+        if isinstance(ev, ClearEvent):
+            self._script()
+        if isinstance(ev, SpeedEvent) and self.on_speed is not None:
+            self.on_speed(ev.factor)
+
     def apply_due(self) -> None:
         """Apply every event whose step is the present one."""
-        sim = self.sim
-        while self.next < len(self.run.events):
-            ev = self.run.events[self.next]
-            if ev.k > sim.k:
-                return
-            if ev.k < sim.k:
-                raise RunFileError(f"events[{self.next}]: step {ev.k} lies before step "
-                                   f"{sim.k}, where the replay already is (the events must "
-                                   "be in order)")
-            if ev.after_sample and sim.sample_due():
-                sim._controller_sample()  # noqa: SLF001 - the recorded order: sample, change
-            self.next += 1
-            try:
-                apply_event(sim, ev, self.registry)
-            except (ConfigError, ValueError) as exc:
-                raise RunFileError(f"events[{self.next - 1}] ({ev.kind} at t = {ev.t:.6g} "
-                                   f"s) cannot be made here: {exc}") from None
-            if isinstance(ev, ClearEvent):
-                self._script()
-            if isinstance(ev, SpeedEvent) and self.on_speed is not None:
-                self.on_speed(ev.factor)
+        while (ev := self.due()) is not None:
+            self.prepare(ev)
+            self.apply(ev)
+            self.applied(ev)
 
     def advance(self, n: int) -> np.ndarray:
         """Up to ``n`` steps, events applied on the way; returns the rows recorded."""

@@ -30,6 +30,13 @@ export class SimulationTab {
     $("speed-select").addEventListener("change", (ev) => app.send({ type: "set_speed", factor: Number(ev.target.value) }));
     $("export-csv").addEventListener("click", () => this.download("csv"));
     $("export-ascii").addEventListener("click", () => this.download("ascii"));
+    $("save-run").addEventListener("click", () => this.download("run"));
+    $("replay-button").addEventListener("click", () => $("replay-file").click());
+    $("replay-file").addEventListener("change", (ev) => {
+      const file = ev.target.files?.[0];
+      ev.target.value = ""; // the same file may be chosen again
+      if (file) this.replay(file);
+    });
 
     $("t-min").addEventListener("change", () => this.editRange("t-min"));
     $("t-max").addEventListener("change", () => this.editRange("t-max"));
@@ -238,6 +245,45 @@ export class SimulationTab {
     a.remove();
   }
 
+  /** Play a run file (or an export) back from its start, after asking when a record would be lost. */
+  async replay(file) {
+    const session = this.app.session();
+    if (!session) {
+      this.app.status.error("Not connected yet: nothing to replay into");
+      return;
+    }
+    const text = await file.text();
+    await guardErase(this.app, {
+      title: "Replay a run file?",
+      text: `The replay of ${file.name} starts a new record at its own start, and the ${fmt(this.t)} s recorded so far are erased. Export them first to keep them.`,
+      verb: "Replay",
+      done: `Replaying ${file.name}`,
+      erase: async () => {
+        const res = await fetch(`/api/sessions/${encodeURIComponent(session)}/replay?name=${encodeURIComponent(file.name)}`,
+          { method: "POST", body: text, headers: { "Content-Type": "application/json" } });
+        if (!res.ok) {
+          const detail = (await res.json().catch(() => ({}))).detail;
+          this.app.status.error(`The run file was not replayed: ${detail || `HTTP ${res.status}`}`);
+          return;
+        }
+        this.app.chart.reset();
+        this.app.animation.resetValues();
+        this.setLookback(null);
+      },
+    });
+  }
+
+  /** The run file being played back (state.replay), beside the run controls. */
+  showReplay(state) {
+    const box = $("replay-status");
+    const r = state.replay;
+    box.hidden = !r;
+    if (r) box.textContent = `Replaying ${r.name}: ${r.applied} of ${r.events} changes made; it ends at t = ${fmt(r.t_end)} s. Change anything to take over from here.`;
+    // A run file is replayed in the free lab only (the server refuses it in a lab).
+    const free = this.app.lab?.replay !== false;
+    $("replay-button").hidden = !free;
+  }
+
   /** Look back so that the window ends at `end` (null: back to live). */
   setLookback(end) {
     const width = this.range.max - this.range.min || 10;
@@ -287,6 +333,7 @@ export class SimulationTab {
   /** Fill the generator's targets from the plant and mode. */
   render(catalog, state) {
     this.state = state;
+    this.showReplay(state);
     const plant = byName(catalog.plants)[state.plant];
     if (!plant) return;
     if (this.plantName !== state.plant) {

@@ -300,7 +300,9 @@ class Lab:
                 "experiment_html": self.html, "student": student,
                 "hide": {"tabs": list(h.tabs), "panels": list(h.panels),
                          "plots": list(h.plots), "analysis": list(h.analysis)},
-                "checks": [c.model_dump() for c in self.file.checks]}
+                "checks": [c.model_dump() for c in self.file.checks],
+                # A run file may be replayed in the free lab only (vcl.web.api.replay).
+                "replay": is_free(self)}
 
 
 def free_lab() -> Lab:
@@ -406,10 +408,15 @@ def resolve(name: str, f: LabFile, registry: Registry, text: str = "", source: s
     return lab
 
 
+def is_free(lab: Lab) -> bool:
+    """Whether ``lab`` is the free lab of a bare ``vcl serve`` (no file, no locks)."""
+    return lab.name == FREE and not lab.sha256 and lab.title == "Free lab"
+
+
 def export_lines(lab: Lab, student: str | None, draws: dict[str, float],
                  seed_from: str) -> list[str]:
     """What an export says of its lab: name, title, file hash, student, per-student draws."""
-    if lab.name == FREE and not lab.sha256 and lab.title == "Free lab":
+    if is_free(lab):
         return []
     lines = [f"lab: {lab.name} ({lab.title})"]
     if lab.sha256:

@@ -37,6 +37,8 @@ async def handle(session: Session, msg: Any) -> None:
     ConfigError, ParameterError, UnknownModule, LabLocked, ValueError
         Turned into an "error" message by the connection; nothing else changes.
     """
+    if session.player is not None and not isinstance(msg, _PLAYBACK_ONLY):
+        session.end_replay()  # a change of the user's own: the replay ends, the run goes on
     match msg:
         case pm.Hello():
             raise ConfigError("type", "hello is only accepted as the first message")
@@ -50,6 +52,9 @@ async def handle(session: Session, msg: Any) -> None:
         case pm.SetSpeed():
             session.lab.rules.check_speed(float(msg.factor))
             session.speed = float(msg.factor)
+            session.sim.note("speed", factor=session.speed)
+            if session.player is not None:
+                session.player.own_speed = True  # playback at the user's speed from now on
             session.send_state()
         case pm.SetParams():
             await _on_set_params(session, msg)
@@ -86,6 +91,11 @@ async def handle(session: Session, msg: Any) -> None:
             lecture.handle(session, msg)
         case _:
             raise ConfigError("type", f"{msg.type!r} is not accepted at this point")
+
+#: Messages that leave a replay playing: they change nothing the run file records.
+_PLAYBACK_ONLY = (pm.Ping, pm.Run, pm.Stop, pm.SetSpeed, pm.HistoryRequest, pm.Analyse,
+                  pm.Broadcast, pm.ShowTab, pm.Overview, pm.Watch, pm.Present, pm.Hello)
+
 
 async def prepared(session: Session, what: str, change: Callable[[Simulation], None]) -> None:
     """Apply a change that may need a new compiled structure, compiling it off the loop.

@@ -22,8 +22,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .. import messages as msgs
 from ..engine import Diverged
 from ..history import HistoryFull
+from ..recording import STRUCTURAL, RunFileError
+from ..registry import UnknownModule
+from . import handlers
 
 if TYPE_CHECKING:
     from .session import Session
@@ -80,18 +84,22 @@ class Pacer:
         """
         s = self.session
         loop = asyncio.get_running_loop()
-        st = s.sim.settings
-        tick = st.period_steps * st.dt  # one period of simulated time per tick at speed 1
         budget = s.manager.settings.tick_budget
         anchor: tuple[float, int, float] | None = None  # (wall time, step count, speed)
         next_tick = loop.time()
         while not s.closed:
+            st = s.sim.settings  # a replayed run file brings its own simulation
+            tick = st.period_steps * st.dt  # one period of simulated time per tick at speed 1
             if not s.running:
                 self.wake.clear()
                 await self.wake.wait()
                 next_tick = loop.time()
                 anchor = None
                 continue
+            if s.player is not None:
+                await self._replay_due()
+                if not s.running:
+                    continue
             now = loop.time()
             if s.speed == 0:
                 rows = await self._advance_for(s.manager.fast_budget(tick, budget))
@@ -134,7 +142,9 @@ class Pacer:
         parts: list[np.ndarray] = []
         start = time.perf_counter()
         while n > 0 and self.halt is None:
-            k = min(n, period)
+            k = self._cap(min(n, period))
+            if k == 0:
+                break  # a replayed change is due: it applies at the next tick
             parts.append(await self._advance(k))
             n -= k
             if time.perf_counter() - start > budget:
@@ -148,8 +158,49 @@ class Pacer:
         parts: list[np.ndarray] = []
         start = time.perf_counter()
         while s.running and self.halt is None and time.perf_counter() - start < budget:
-            parts.append(await self._advance(period))
+            k = self._cap(period)
+            if k == 0:
+                break
+            parts.append(await self._advance(k))
         return np.concatenate(parts) if parts else self._empty()
+
+    def _cap(self, n: int) -> int:
+        """``n`` steps, or fewer when a replayed run's next change (or its end) comes first."""
+        p = self.session.player
+        return n if p is None else min(n, p.steps_to_next())
+
+    async def _replay_due(self) -> None:
+        """Make the replayed run's changes that are due now, as the handlers make a user's
+        (one that may need a new compiled structure is rehearsed in the compile worker); at the
+        run's end, stop and say so."""
+        s = self.session
+        p = s.player
+        try:
+            while p is s.player and (ev := p.due()) is not None:
+                p.prepare(ev)
+                if ev.kind in STRUCTURAL:
+                    await handlers.prepared(s, "replaying the run file",
+                                            lambda sim, ev=ev: p.apply(ev, sim))
+                else:
+                    p.apply(ev)
+                if p is not s.player:
+                    return  # the user took over while it was prepared
+                p.applied(ev)
+                if ev.kind in ("clear", "plant"):
+                    s.epoch += 1
+                s.changed()
+        except (RunFileError, Diverged, UnknownModule) as exc:
+            s.player = None
+            s.stop(f"the replay stopped: {getattr(exc, 'message', exc)}", "replay")
+            return
+        if p is s.player and p.done:
+            s.player = None
+            s.running = False
+            s.stopped_reason = "replayed"
+            s.send(msgs.Stopped(reason="replayed", t=s.sim.t, message=(
+                f"the run file was replayed to its end (t = {s.sim.t:.6g} s); change anything "
+                "to go on from here")))
+            s.send_state()
 
     def _empty(self) -> np.ndarray:
         s = self.session
@@ -195,6 +246,7 @@ class Pacer:
         """
         s = self.session
         sim, ctrl, k, epoch = s.sim, s.sim.controller, s.sim.k, s.epoch
+        changes = len(sim.changes)
         sig = sim.sample_signals()
         budget = s.manager.settings.step_budget
 
@@ -209,6 +261,8 @@ class Pacer:
         else:
             uc, took = timed()
         self.sampler.took(took, budget)
+        # A change made meanwhile (a retuning keeps the controller) is dropped as well: the
+        # sample is taken again after it, which is the order a replay of the run makes.
         if sim is s.sim and sim.controller is ctrl and sim.k == k and s.epoch == epoch \
-                and sim.sample_due():
+                and len(sim.changes) == changes and sim.sample_due():
             sim.apply_sample(uc, took)

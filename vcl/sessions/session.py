@@ -22,6 +22,7 @@ from ..export import column_info
 from ..labs import Lab, LabLocked
 from ..model import ParameterError
 from ..protocol import dumps
+from ..recording import Player, RunFile, start_simulation
 from . import handlers
 from .lab_checks import run_checks
 from .lecture import RELAYED, Lecture
@@ -129,6 +130,8 @@ class Session:
         self.preparing: str | None = None
         #: Said once to the page that resumes a session restored from Redis (`Keeper`).
         self.restored_notice: msgs.Notice | None = None
+        #: A run file played back (`vcl.recording.Player`; the pacer makes its changes).
+        self.player: Player | None = None
         self.closed = False
 
     # ------------------------------------------------------------------ connection
@@ -218,6 +221,9 @@ class Session:
                                                   "controller"),
             preparing=self.preparing,
             overruns={"count": sim.overruns[0], "worst": sim.overruns[1]},
+            replay=None if self.player is None else {
+                "events": len(self.player.run.events), "applied": self.player.next,
+                "t_end": self.player.run.end_t, "name": self.player.name},
         )
         return msgs.State(**d)
 
@@ -240,6 +246,45 @@ class Session:
             cols, data = h.window(t0, t1 if t1 is not None else sim.t, max_points or 2000)
         return msgs.History(reason=reason, columns=cols, rows=data, t0=t0, t1=t1, t=sim.t,
                             epoch=self.epoch)
+
+    # ------------------------------------------------------------------ replay of a run file
+    async def start_replay(self, run: RunFile, name: str) -> None:
+        """Play ``run`` back from its start: a new simulation, made and compiled in the compile
+        worker, whose recorded changes the pacer makes at their steps (at the session's speed,
+        which the run's own speed changes set until the user sets one).
+
+        Raises `vcl.recording.RunFileError` or `vcl.registry.UnknownModule`; the session is
+        then as it was.
+        """
+        registry = self.manager.registry
+
+        def build() -> Simulation:
+            sim = start_simulation(run, registry)
+            sim.prepare()
+            return sim
+
+        sim = await asyncio.get_running_loop().run_in_executor(self.manager.workers.compiler,
+                                                               build)
+        if self.closed:
+            return
+        self.sim = sim
+        self.player = Player(run, registry, sim, on_speed=self._replayed_speed)
+        self.player.name = name
+        self.epoch += 1
+        self.stopped_reason = None
+        self.set_running(True)
+        self.changed()
+
+    def _replayed_speed(self, factor: float) -> None:
+        if self.player is not None and not self.player.own_speed:
+            self.speed = factor
+
+    def end_replay(self) -> None:
+        """The user changed something: the replay ends here and the session goes on from it."""
+        if self.player is not None:
+            self.player = None
+            self.send(msgs.Notice(message=f"Replay ended at t = {self.sim.t:.6g} s: you took over "
+                                  "(the rest of the run file was not played)"))
 
     # ------------------------------------------------------------------ the pacing task
     def start(self) -> None:

@@ -6,11 +6,15 @@ import asyncio
 from datetime import UTC, datetime
 from typing import Any, Literal
 
-from fastapi import APIRouter, HTTPException, Query
+from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.responses import Response
 
+from ..engine import ConfigError
 from ..export import export_filename
 from ..labs.handin import handin
+from ..labs.lab import is_free
+from ..recording import LabRef, RunFileError, load_run, run_file
+from ..registry import UnknownModule
 from ..sessions import snapshot
 from .deps import CatalogDep, ManagerDep
 
@@ -31,13 +35,19 @@ def health(manager: ManagerDep) -> dict[str, Any]:
     return {"status": "ok", "sessions": len(manager.sessions)}
 
 
+#: The largest run file the page may upload for replay (a run file of the full 20,000 changes
+#: is about 3 MB).
+MAX_RUN_BYTES = 8 * 1024 * 1024
+
+
 @router.get("/sessions/{sid}/export")
 async def export(
     sid: str,
     manager: ManagerDep,
-    format: Literal["csv", "ascii"] = Query("csv", description="csv or ascii (text columns)"),
+    format: Literal["csv", "ascii", "run"] = Query(
+        "csv", description="csv, ascii (text columns) or run (the run file, JSON)"),
 ) -> Response:
-    """The session's run as an attachment: CSV, or fixed-width text columns."""
+    """The session's run as an attachment: CSV, fixed-width text columns, or its run file."""
     session = manager.get(sid)
     if session is None:
         raise HTTPException(404, "no such session (it may have expired)")
@@ -45,6 +55,14 @@ async def export(
     # Copy on the event loop (between two periods), format in a thread: a long run takes a
     # moment to write and must not hold up the other sessions.
     snap = snapshot(session.sim)
+    if format == "run":
+        lab = session.lab
+        ref = LabRef(name=lab.name, title=lab.title, sha256=lab.sha256 or None,
+                     student=session.student, draws=dict(session.draws))
+        text = await asyncio.to_thread(lambda: run_file(snap, ref).model_dump_json(indent=1))
+        name = export_filename(snap, "csv", now).removesuffix(".csv") + ".run.json"
+        return Response(text, media_type="application/json",
+                        headers={"Content-Disposition": f'attachment; filename="{name}"'})
     # The lab's lines, the checks' verdicts and the server's signature (`vcl verify` reads it).
     text = await asyncio.to_thread(handin, snap, format, now, session.lab, session.student,
                                    dict(session.draws), session.seed_from)
@@ -52,3 +70,37 @@ async def export(
     media = "text/csv" if format == "csv" else "text/plain"
     return Response(text, media_type=f"{media}; charset=utf-8",
                     headers={"Content-Disposition": f'attachment; filename="{name}"'})
+
+
+@router.post("/sessions/{sid}/replay")
+async def replay(sid: str, request: Request, manager: ManagerDep,
+                 name: str = Query("run file", max_length=200)) -> dict[str, Any]:
+    """Play a run file (or an export, which carries one) back in the session, from its start.
+
+    Only in the free lab: a lab's session starts from the lab and keeps to its locks, which a
+    run file could otherwise step around. Errors are 4xx with the reason in plain words.
+    """
+    session = manager.get(sid)
+    if session is None:
+        raise HTTPException(404, "no such session (it may have expired)")
+    if not is_free(session.lab):
+        raise HTTPException(403, "a run file can be replayed in the free lab (vcl serve) or "
+                            "with vcl replay, not in an instructor's lab")
+    body = b""
+    async for chunk in request.stream():
+        body += chunk
+        if len(body) > MAX_RUN_BYTES:
+            raise HTTPException(413, f"the run file is over {MAX_RUN_BYTES // 2**20} MB")
+    try:
+        text = body.decode("utf-8")
+        run = await asyncio.to_thread(load_run, text, name)
+        await session.start_replay(run, name)
+    except UnicodeDecodeError:
+        raise HTTPException(422, f"{name} is not a text file (UTF-8)") from None
+    except RunFileError as exc:
+        raise HTTPException(422, str(exc)) from None
+    except UnknownModule as exc:
+        raise HTTPException(422, f"{name}: {exc.message}") from None
+    except ConfigError as exc:
+        raise HTTPException(422, f"{name}: {exc}") from None
+    return {"events": len(run.events), "t_end": run.end_t}
