@@ -184,3 +184,25 @@ def test_vcl_replay_writes_the_samples_of_vcl_runs_export(tmp_path, capsys):
     (tmp_path / "bad.json").write_text('{"format": "vcl-run"}')
     assert main(["replay", str(tmp_path / "bad.json")]) == 2
     assert "start: Field required" in capsys.readouterr().err
+
+
+def test_a_session_restored_from_its_checkpoint_keeps_its_run_file():
+    """A checkpoint (Redis) carries the record: the restored run's file replays the whole run,
+    the part before the restore included."""
+    from vcl.sessions.checkpoint import Checkpoint, capture, decode_block, encode_block, restore
+
+    sim = _sim("dc_motor", "pid")
+    sim.set_signal("setpoint:omega", Signal(kind="step", amplitude=0.4, start=0.3))
+    sim.set_mode("auto")
+    _pace(sim, 600)
+    cp = capture(sim, rows=sim.history.rows, saved_at=0.0, speed=1.0, running=True, epoch=0)
+    cp = Checkpoint.model_validate_json(cp.model_dump_json())
+    blocks = [decode_block(encode_block(c, d)) for c, d in sim.history.since(0)]
+    back = restore(cp, blocks, REG)
+    back.set_controller_params({"Kc": 1.7})
+    _pace(back, 500)
+    run = _roundtrip(back)
+    assert [e.kind for e in run.events] == ["signal", "mode", "controller_params"]
+    _same_history(back, replay(run, REG))
+    old = cp.model_copy(update={"start": None, "changes": None})
+    assert not run_file(restore(old, blocks, REG)).complete

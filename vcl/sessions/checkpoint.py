@@ -22,7 +22,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from ..controller import ControlStructure
-from ..engine import EngineSettings, Simulation
+from ..engine import Change, EngineSettings, Simulation
 from ..history import History
 from ..registry import Registry
 from ..signals import Signal
@@ -71,6 +71,10 @@ class Checkpoint(BaseModel):
     delay_u: list[list[float]]
     plant_u: tuple[list[float], list[float]] | None = None  # a discrete plant's held u and d
     events: list[tuple[float, str]]
+    #: The run file's part (`vcl.recording`): the start and every typed change. Absent in older
+    #: checkpoints: the restored session's run file is then marked incomplete.
+    start: dict[str, Any] | None = None
+    changes: list[dict[str, Any]] | None = None
     rows: int = Field(description="rows of history saved in blocks so far")
     speed: float
     running: bool
@@ -92,7 +96,8 @@ def capture(sim: Simulation, rows: int, **page: Any) -> Checkpoint:
         mvs=list(sim.structure.mvs), cvs=list(sim.structure.cvs),
         signals={k: dataclasses.asdict(v) for k, v in sim.signals.items()},
         bias=dict(sim.bias), settings=dataclasses.asdict(sim.settings),
-        events=[(float(t), str(e)) for t, e in sim.events], rows=rows, **d, **page)
+        events=[(float(t), str(e)) for t, e in sim.events], rows=rows,
+        start=sim.start, changes=[dataclasses.asdict(c) for c in sim.changes], **d, **page)
 
 
 def restore(cp: Checkpoint, blocks: list[tuple[Block, np.ndarray]],
@@ -119,6 +124,12 @@ def restore(cp: Checkpoint, blocks: list[tuple[Block, np.ndarray]],
     sim.restore_dynamic(cp.model_dump(include={
         "k", "x", "xc", "u_hold", "next_sample", "overruns", "delay_t", "delay_u", "plant_u"}))
     sim.events = [tuple(e) for e in cp.events]  # type: ignore[misc]
+    # The changes restore made above are not the run's: it keeps the record it had.
+    if cp.start is not None and cp.changes is not None:
+        sim.start = dict(cp.start)
+        sim.changes = [Change(**c) for c in cp.changes]
+    else:
+        sim.changes, sim.changes_complete = [], False
     history = History(blocks[0][0].columns if blocks else sim.columns(),
                       sim.history.max_rows)
     for block, data in blocks:
