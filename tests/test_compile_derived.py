@@ -5,9 +5,10 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
+import pytest
 
 from vcl import Parameter, Plant, Variable
-from vcl.compile import compile_program
+from vcl.compile import EXPAND_MAX, compile_program
 from vcl.controller import ControlStructure
 from vcl.engine import EngineSettings, Simulation
 from vcl.registry import Registry
@@ -20,7 +21,9 @@ class Heavy(Plant):
 
     name, title, doc = "heavy", "Heavy", "A lag with an expensive derived output."
     parameters = (Parameter("heavy", "heavy", "", 0, 0, 1, "Derived output on", live=False,
-                            kind="int"),)
+                            kind="int"),
+                  Parameter("big", "big", "", 0, 0, 1, "A step too large to expand", live=False,
+                            kind="int"))
     states = (Variable("y", "y", "", "#1f77b4", "state"),)
     inputs = (Variable("u", "u", "", "#d62728", "mv"),)
     outputs = (Variable("y", "y", "", "#1f77b4", "pv"),)
@@ -31,7 +34,11 @@ class Heavy(Plant):
                         if self.params["heavy"] else ())
 
     def f(self, t, x, u, d, p):
-        return [u[0] - x[0]]
+        slow = 0
+        if self.params["big"]:  # 2,400 operations that come to 0, past EXPAND_MAX in 4 stages
+            for k in range(800):
+                slow = slow + 1e-300 * ca.sin(x[0] + k)
+        return [u[0] - x[0] + 1e-300 * slow]  # underflows to 0
 
     def derive(self, t, x, u, d, p):
         g = x[0]
@@ -60,8 +67,9 @@ def test_derived_outputs_cost_only_at_recorded_steps():
     assert 5 * 400 <= extra < 2 * 5 * 400
 
 
-def test_the_recorded_derived_values_are_right():
-    sim = Simulation(Heavy({"heavy": 1}), REG.controller("pid")())
+@pytest.mark.parametrize("big", [0, 1])
+def test_the_recorded_derived_values_are_right(big):
+    sim = Simulation(Heavy({"heavy": 1, "big": big}), REG.controller("pid")())
     sim.set_bias("u", 1.0)
     sim.advance(100)
     cols, data = sim.history.table()
@@ -88,3 +96,19 @@ def test_the_derived_outputs_are_traced_once_per_compile():
     st = EngineSettings()
     compile_program(plant, ctrl, (0,), (0,), auto=True, delayed=False, dt=st.dt, table=st.table)
     assert len(calls) == 1  # the step's start only, not each of the four RK stages
+
+
+def test_the_repeated_step_of_a_large_plant_leaves_the_derived_outputs_out():
+    """Above `EXPAND_MAX` a period is CasADi's repeated step, which computes all its outputs at
+    every step: the derived outputs are a separate function, called at the recorded steps."""
+    progs = []
+    for heavy in (0, 1):
+        plant = Heavy({"heavy": heavy, "big": 1})
+        ctrl = REG.controller("pid")(
+            plant=plant, structure=ControlStructure.from_pairs(plant.default_pairing()))
+        st = EngineSettings()
+        progs.append(compile_program(plant, ctrl, (0,), (0,), auto=True, delayed=False,
+                                     dt=st.dt, table=st.table))
+    assert progs[0].step.n_instructions() > EXPAND_MAX
+    assert progs[1].step.n_instructions() == progs[0].step.n_instructions()
+    assert progs[0].derived is None and progs[1].derived.n_instructions() >= 400

@@ -19,8 +19,11 @@ Layout of one step's inputs:
 ``p``      [plant parameters; controller parameters]
 ``bias``   one per MV the controller drives
 
-and its outputs: the next ``z`` and, at the start of the step, ``[u (MVs); y (outputs); g
-(derived outputs)]``.
+and its outputs: the next ``z`` and, at the start of the step, ``[u (MVs); y (outputs)]``.
+The derived outputs ``g`` are a separate function of the step's start (`StepProgram.derived`),
+evaluated only at the steps a chunk records: a swarm's pairwise distances are a sixth of its
+step, and inside the repeated step (`mapaccum`) of a large plant every output is computed at
+every step.
 """
 
 from __future__ import annotations
@@ -129,6 +132,9 @@ class StepProgram:
     step: ca.Function
     dt: float
     c: tuple[float, ...]
+    #: ``(t, x, u, S0, p) -> g``: the derived outputs at a step's start from its state, MVs and
+    #: first-stage inputs; None for a plant without derived outputs.
+    derived: ca.Function | None = None
     _repeats: dict[int, ca.Function] = field(default_factory=dict)
     _packed: OrderedDict[tuple, ca.Function] = field(default_factory=OrderedDict)
     #: The fully varying variants built by `warm`: the fallback of every chunk, never evicted.
@@ -316,14 +322,15 @@ class StepProgram:
         S = ca.vertcat(*stages)
         T = t0 + self.dt * ca.DM(np.arange(n)).T
         zs, rec = self.repeated(n)(z0, T, S, ca.repmat(p, 1, n), ca.repmat(b, 1, n))
+        # z at the start of step j is z0 for j = 0, else the state after step j - 1.
+        zfull = ca.horzcat(z0, zs)
         if record is None:
+            rec = self._with_derived(rec, zfull, stages[0], T, p, list(range(n)))
             return self._finish(ca.Function(f"packed{n}", [arg], [ca.vertcat(zs, rec)]))
         first, every = record
         sel = list(range(first, n, every))
-        # z at the start of step j is z0 for j = 0, else the state after step j - 1.
-        zfull = ca.horzcat(z0, zs)
         z_rec = zfull[:, sel]
-        r_rec = rec[:, sel]
+        r_rec = self._with_derived(rec[:, sel], zfull, stages[0], T, p, sel)
         # NaN and Inf propagate through the sum; the peak bounds the magnitude. Only the
         # recorded rows enter it: the derived outputs of the steps in between (a swarm's
         # pairwise distances) are then never computed (a non-finite MV reaches the state).
@@ -331,6 +338,20 @@ class StepProgram:
         peak = ca.mmax(ca.fabs(zs))
         out = ca.vertcat(zs[:, -1], ca.vec(z_rec), ca.vec(r_rec), total, peak)
         return self._finish(ca.Function(f"recorded{n}", [arg], [out]))
+
+    def _with_derived(self, rec: ca.MX, zfull: ca.MX, S0: ca.MX, T: ca.MX, p: ca.MX,
+                      cols: list[int]) -> ca.MX:
+        """``rec`` (the MVs and outputs at the steps ``cols``) with the derived outputs of those
+        steps below, computed there only."""
+        if self.derived is None:
+            return rec
+        k = len(cols)
+        if not k:
+            return ca.MX(self.layout.nrec, 0)
+        nx, nu = self.layout.nx, self.layout.nu
+        g = self.derived.map(k)(T[:, cols], zfull[:nx, cols], rec[:nu, :], S0[:, cols],
+                                ca.repmat(p, 1, k))
+        return ca.vertcat(rec, g)
 
     def _finish(self, fn: ca.Function) -> ca.Function:
         """``fn`` expanded into one flat SX program, which runs up to twice as fast in CasADi's
@@ -423,7 +444,7 @@ def _build(
     bias = ca.SX.sym("bias", nmv)
     measured = [j for j, v in enumerate(plant.disturbances) if v.measured]
 
-    def stage_signals(i: int, zi: ca.SX, recorded: bool = True) -> tuple[ca.SX, ...]:
+    def stage_signals(i: int, zi: ca.SX) -> tuple[ca.SX, ...]:
         base = i * W
         r = S[base : base + ncv]
         um = S[base + ncv : base + ncv + nu]
@@ -453,13 +474,10 @@ def _build(
             # The controller's output is what is recorded as the MV; the plant sees it theta later.
             uplant = ud
         dx = _col(plant.f(ti, x, uplant, d, pp))
-        # Only the step's start is recorded: the RK stages do not trace the derived outputs (a
-        # swarm's pairwise distances took a third of its build).
-        g = _col(plant.derive(ti, x, uplant, d, pp)) if lay.ng and recorded else ca.SX(0, 1)
-        return ca.vertcat(dx, dxc), u, ca.vertcat(y, g)
+        return ca.vertcat(dx, dxc), u, y
 
     def rhs(i: int, zi: ca.SX) -> ca.SX:
-        return stage_signals(i, zi, recorded=False)[0]
+        return stage_signals(i, zi)[0]
 
     z_next, _ = explicit_rk_step(table, rhs, z, dt)
     _, u0, y0 = stage_signals(0, z)
@@ -469,4 +487,13 @@ def _build(
     if hasattr(ca, "cse"):
         outs = ca.cse(outs)
     step = ca.Function("step", [z, t, S, p, bias], outs)
-    return StepProgram(lay, step, dt, tuple(table.c))
+    derived = None
+    if lay.ng:
+        # Traced once, at a step's start, from what the chunk records there (the MVs applied,
+        # the first stage's disturbances and delayed MVs): never inside the RK stages.
+        xs, us, s0 = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("S0", W)
+        d0 = s0[ncv + nu : ncv + nu + nd]
+        u_in = s0[ncv + nu + nd : W] if delayed else us
+        g = _col(plant.derive(t, xs, u_in, d0, pp))
+        derived = ca.Function("derived", [t, xs, us, s0, p], [g])
+    return StepProgram(lay, step, dt, tuple(table.c), derived)
