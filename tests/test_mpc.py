@@ -261,3 +261,22 @@ def test_a_swap_to_the_mpc_records_its_columns_from_then_on():
     cols, data = sim.history.table()
     assert "phat_c" in cols and len(data) == 100
     assert np.isnan(data[:, cols.index("phat_c")]).all()  # PID, then the MPC in Manual
+
+
+def test_the_weights_and_bounds_are_declared_as_table_cells_named_as_shown():
+    """Per CV and per MV parameters are cells of two tables (the page draws them as such);
+    the contract checker holds each label to "column row", the name the page's headers give."""
+    from vcl.checks import ContractError, _check_parameters
+    from vcl.model import Parameter
+
+    ctrl = cstr_loop({"row": 1}).controller
+    cells = {p.name: p.cell for p in ctrl.parameters if p.cell}
+    assert cells["Q_c"] == ("Per CV: weights and soft bounds", "c", "Q")
+    assert cells["dumax_F"] == ("Per MV: weight and hard bounds", "F", "Δumax")
+    assert len(cells) == 5 * 2 + 4 * 2
+    units = {p.name: p.unit for p in ctrl.parameters}
+    assert units["ymax_c"] == "kmol/m³" and units["umin_Tc"] == "K" and units["Q_c"] == ""
+    _check_parameters(ctrl.parameters)
+    bad = Parameter("Q_c", "Weight c", "", 1, 0, 2, cell=("t", "c", "Q"))
+    with pytest.raises(ContractError, match="column row"):
+        _check_parameters((bad,))

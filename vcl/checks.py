@@ -44,6 +44,14 @@ def _check_parameters(params: tuple[Parameter, ...]) -> None:
                      f"parameter {p.name}: choices name each whole value from min to max")
         for other, _values in p.shown_when:
             _require(other in names, f"parameter {p.name}: shown_when names unknown {other!r}")
+        if p.cell:
+            _require(len(p.cell) == 3 and all(isinstance(c, str) and c for c in p.cell),
+                     f"parameter {p.name}: cell is (table, row, column), three texts")
+            # The page names a cell by its column and row headers: the label must say the same.
+            _require(p.label == f"{p.cell[2]} {p.cell[1]}", f"parameter {p.name}: the label of "
+                     f"a cell must be 'column row' ({p.cell[2]} {p.cell[1]!s}), not {p.label!r}")
+    cells = [p.cell for p in params if p.cell]
+    _require(len(set(cells)) == len(cells), "two parameters share a table cell")
 
 
 def _check_common(cls: type) -> None:

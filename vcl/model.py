@@ -62,6 +62,10 @@ class Parameter:
     choices
         For an "int" parameter, the name of each value from ``min`` to ``max`` (PI²'s scheme:
         ``("1: Kc + Ki1/s + Ki2/s²", ...)``); the page shows a menu instead of a number box.
+    cell
+        ``(table, row, column)``: the page shows the parameter as a cell of the table titled
+        ``table`` (the MPC's weights per CV), named by its column and row headers, so the label
+        must read ``"column row"``. Empty: a field of its own.
     """
 
     name: str
@@ -79,6 +83,8 @@ class Parameter:
     shown_when: tuple[tuple[str, tuple[float, ...]], ...] = ()
     #: Names of the values of an "int" parameter, from ``min`` up (the page shows a menu).
     choices: tuple[str, ...] = ()
+    #: ``(table, row, column)`` of the page's table this parameter is a cell of; empty: none.
+    cell: tuple[str, str, str] = ()
 
     def check(self, value: float) -> float:
         """Return ``value`` coerced to this parameter's kind, or raise `ParameterError`."""
@@ -118,6 +124,7 @@ class Parameter:
             "log": self.log,
             "shown_when": {name: list(values) for name, values in self.shown_when},
             "choices": list(self.choices),
+            "cell": list(self.cell) or None,
         }
 
 

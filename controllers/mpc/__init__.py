@@ -69,16 +69,19 @@ mismatch is real, and only the offset-free variants remove its offset.
 
 ### Weights and bounds
 
-One Q, S, W per CV and one R per MV; a CV with Q = S = W = 0 is left uncontrolled (the seed's
-reactor temperature). With **scaled weights** on (the default) they act on the variables divided
-by the spans of their declared ranges, so that 1 means as much on a concentration as on a
-temperature; off, on the variables as they are, as the seed's weights do.
+One Q, S, W per CV and one R per MV, in the two tables under the controller's parameters (per
+CV: Q, S, W and the soft bounds; per MV: R and the hard bounds, in the variables' units); a CV
+with Q = S = W = 0 is left uncontrolled (the seed's reactor temperature). With **scaled
+weights** on (the default) they act on the variables divided by the spans of their declared
+ranges, so that 1 means as much on a concentration as on a temperature; off, on the variables
+as they are, as the seed's weights do.
 
 Bounds: hard on each MV ($u_{min}$, $u_{max}$) and its rate per sample ($\Delta u_{max}$);
 soft on each CV ($y_{min}$, $y_{max}$, exceeded only at the price ρ per unit squared). Values at
 ±1e6 mean no bound. With bounds the sample is a QP solved by the chosen solver (daqp by
 default), unless the closed-form law's moves already meet every bound; without, it is the
-closed-form law. When a bound is active the notes say which one and at which move; a QP that
+closed-form law. When a bound is active the notes say which one and at which move (a soft
+output bound that holds: from which step of the horizon); a QP that
 cannot be solved is said in plain words and the last feasible move is held.
 
 ### Taking over
@@ -89,26 +92,42 @@ second sample on, with its integral states at zero.
 """
 
 
-def _cv_params(cv: str) -> tuple[Parameter, ...]:
+#: The titles of the page's tables of per-CV and per-MV parameters (`Parameter.cell`).
+CV_TABLE = "Per CV: weights and soft bounds"
+MV_TABLE = "Per MV: weight and hard bounds"
+
+
+def _cv_params(cv: str, unit: str = "") -> tuple[Parameter, ...]:
+    def cell(col: str) -> tuple[str, str, str]:
+        return (CV_TABLE, cv, col)
+
     return (
-        Parameter(f"Q_{cv}", f"Q {cv}", "", 1.0, 0.0, 1e6, f"Weight of {cv}'s tracking error"),
+        Parameter(f"Q_{cv}", f"Q {cv}", "", 1.0, 0.0, 1e6, f"Weight of {cv}'s tracking error",
+                  cell=cell("Q")),
         Parameter(f"S_{cv}", f"S {cv}", "", 1.0, 0.0, 1e6, f"Weight of {cv}'s error integral "
-                  "(methods I, III, IV)"),
+                  "(methods I, III, IV)", cell=cell("S")),
         Parameter(f"W_{cv}", f"W {cv}", "", 0.5, 0.0, 1e6, f"Weight of {cv}'s double integral "
-                  "(method IV)"),
-        Parameter(f"ymin_{cv}", f"ymin {cv}", "", -NONE, -NONE, NONE, f"Soft lower bound on {cv}"),
-        Parameter(f"ymax_{cv}", f"ymax {cv}", "", NONE, -NONE, NONE, f"Soft upper bound on {cv}"),
+                  "(method IV)", cell=cell("W")),
+        Parameter(f"ymin_{cv}", f"ymin {cv}", unit, -NONE, -NONE, NONE,
+                  f"Soft lower bound on {cv} (-1e6: none)", cell=cell("ymin")),
+        Parameter(f"ymax_{cv}", f"ymax {cv}", unit, NONE, -NONE, NONE,
+                  f"Soft upper bound on {cv} (1e6: none)", cell=cell("ymax")),
     )
 
 
-def _mv_params(mv: str) -> tuple[Parameter, ...]:
+def _mv_params(mv: str, unit: str = "") -> tuple[Parameter, ...]:
+    def cell(col: str) -> tuple[str, str, str]:
+        return (MV_TABLE, mv, col)
+
     return (
         Parameter(f"R_{mv}", f"R {mv}", "", 0.5, 1e-9, 1e6, f"Weight of {mv} (its velocity for "
-                  "methods II, III)", log=True),
-        Parameter(f"umin_{mv}", f"umin {mv}", "", -NONE, -NONE, NONE, f"Lower bound on {mv}"),
-        Parameter(f"umax_{mv}", f"umax {mv}", "", NONE, -NONE, NONE, f"Upper bound on {mv}"),
-        Parameter(f"dumax_{mv}", f"Δumax {mv}", "", NONE, 0.0, NONE,
-                  f"Largest change of {mv} per sample"),
+                  "methods II, III)", log=True, cell=cell("R")),
+        Parameter(f"umin_{mv}", f"umin {mv}", unit, -NONE, -NONE, NONE,
+                  f"Lower bound on {mv} (-1e6: none)", cell=cell("umin")),
+        Parameter(f"umax_{mv}", f"umax {mv}", unit, NONE, -NONE, NONE,
+                  f"Upper bound on {mv} (1e6: none)", cell=cell("umax")),
+        Parameter(f"dumax_{mv}", f"Δumax {mv}", unit, NONE, 0.0, NONE,
+                  f"Largest change of {mv} per sample (1e6: none)", cell=cell("Δumax")),
     )
 
 
@@ -200,8 +219,11 @@ class MPC(Controller):
         base[[p.name for p in base].index("Ts")] = Parameter(
             "Ts", "Ts", "s", ts, ts_plant if ts_plant > 0 else 1e-3, 1e4, "Sample time"
             + (" (a multiple of the plant's)" if ts_plant > 0 else ""), live=False, log=True)
-        self.parameters = (*base, *(q for cv in st.cvs for q in _cv_params(cv)),
-                           *(q for mv in st.mvs for q in _mv_params(mv)))
+        out_units = {v.name: v.unit for v in plant.outputs}
+        in_units = {v.name: v.unit for v in plant.inputs}
+        self.parameters = (*base,
+                           *(q for cv in st.cvs for q in _cv_params(cv, out_units.get(cv, ""))),
+                           *(q for mv in st.mvs for q in _mv_params(mv, in_units.get(mv, ""))))
         self._law: Law | None = None
         self._law_key: tuple | None = None
         self._qp: QP | None = None

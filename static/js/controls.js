@@ -177,7 +177,82 @@ export class Controls {
 
   buildParams(target, params, root) {
     for (const k of Object.keys(this.fields)) if (k.startsWith(target + ".")) delete this.fields[k];
-    root.replaceChildren(...params.map((p) => this.paramField(target, p)));
+    // Parameters declared as cells (`Parameter.cell`: table, row, column) are tables after
+    // the fields of their own, in the order their first cell is declared.
+    const tables = new Map();
+    for (const p of params) {
+      if (!p.cell) continue;
+      if (!tables.has(p.cell[0])) tables.set(p.cell[0], []);
+      tables.get(p.cell[0]).push(p);
+    }
+    root.replaceChildren(...params.filter((p) => !p.cell).map((p) => this.paramField(target, p)),
+      ...[...tables].map(([title, cells], k) => this.paramTable(target, title, cells, k)));
+  }
+
+  /**
+   * One table of parameters (`Parameter.cell`: table, row, column; the row is a variable, the
+   * column a kind of parameter). The shorter of the two runs across, so that the MPC's five
+   * kinds per CV on a two-CV reactor are five rows of two boxes, which fit the panel. A cell's
+   * number box is named by its kind's header, then its variable's ("Q" "c": the label "Q c",
+   * which the contract checker holds the declaration to), so it is named as the table shows
+   * it; a variable's unit is shown beside its name, outside the name.
+   */
+  paramTable(target, title, cells, k) {
+    const id = `ptab-${target}-${k}`;
+    const vars = [...new Set(cells.map((p) => p.cell[1]))];
+    const kinds = [...new Set(cells.map((p) => p.cell[2]))];
+    const at = new Map(cells.map((p) => [`${p.cell[1]}\u0000${p.cell[2]}`, p]));
+    const unitOf = (v) => cells.find((p) => p.cell[1] === v && p.unit)?.unit ?? "";
+    const kindTitle = (c) => cells.find((p) => p.cell[2] === c)?.description ?? "";
+    const varId = (i) => `${id}-v${i}`;
+    const kindId = (j) => `${id}-k${j}`;
+    const varHeader = (v, i, scope) => el("th", { scope },
+      el("span", { id: varId(i), text: v }), unitOf(v) ? el("span", { class: "unit", text: ` ${unitOf(v)}` }) : null);
+    const kindHeader = (c, j, scope) => el("th", { scope, title: kindTitle(c) },
+      el("span", { id: kindId(j), text: c }));
+    const box = (i, j) => {
+      const p = at.get(`${vars[i]}\u0000${kinds[j]}`);
+      return p ? this.paramCell(target, p, `${kindId(j)} ${varId(i)}`) : el("td", {});
+    };
+    let head;
+    let body;
+    if (kinds.length > vars.length) { // a row per kind, a column per variable
+      head = el("tr", {}, el("td", {}), ...vars.map((v, i) => varHeader(v, i, "col")));
+      body = kinds.map((c, j) => el("tr", {}, kindHeader(c, j, "row"), ...vars.map((_, i) => box(i, j))));
+    } else { // a row per variable, a column per kind
+      head = el("tr", {}, el("td", {}), ...kinds.map((c, j) => kindHeader(c, j, "col")));
+      body = vars.map((v, i) => el("tr", {}, varHeader(v, i, "row"), ...kinds.map((_, j) => box(i, j))));
+    }
+    return el("div", { class: "param-table-wrap", role: "group", "aria-labelledby": `${id}-caption` },
+      el("table", { class: "param-grid", id },
+        el("caption", { id: `${id}-caption`, text: title }),
+        el("thead", {}, head), el("tbody", {}, ...body)));
+  }
+
+  /** A table cell's number box; its errors and locks behave as a field's. */
+  paramCell(target, p, labelledby) {
+    const id = `p-${target}-${p.name}`;
+    const error = el("p", { class: "field-error", id: id + "-error", "aria-live": "polite" });
+    const range = `${fmt(p.min)} … ${fmt(p.max)}${p.unit ? " " + p.unit : ""}`;
+    const entry = { param: p, target, error, key: `${target}.${p.name}`, cell: true };
+    const input = el("input", {
+      type: "number", id, step: p.kind === "int" ? 1 : "any", min: p.min, max: p.max,
+      title: `${p.description || p.label} (${range})${p.live ? "" : "; rebuilds the module"}`,
+      inputmode: "decimal", "aria-labelledby": labelledby, "aria-describedby": error.id,
+      onchange: (ev) => {
+        const problem = numberProblem(ev.target, p);
+        if (problem) {
+          this.showError(entry, `${p.label}: ${problem}`);
+          this.app.status.error(`${target}.${p.name}: ${problem}`, `${target}.${p.name}`);
+          return;
+        }
+        this.sendParam(target, p, Number(ev.target.value));
+      },
+    });
+    entry.input = input;
+    entry.field = el("td", { class: "cell", dataset: { param: p.name } }, input, error);
+    this.fields[entry.key] = entry;
+    return entry.field;
   }
 
   paramField(target, p) {
@@ -391,7 +466,9 @@ export class Controls {
       else if (entry.input !== active) entry.input.value = fmt(v, 6);
       // The control shows the value in force again (the refused one is gone): so goes its error.
       if (entry.input !== active && entry.field.classList.contains("invalid")) this.clearError(entry);
-      entry.field.hidden = !isShown(entry.param, values);
+      // A table keeps its shape: an unused cell is emptied, not taken out.
+      if (entry.cell) entry.input.hidden = !isShown(entry.param, values);
+      else entry.field.hidden = !isShown(entry.param, values);
       if (entry.slider && entry.slider !== active) {
         entry.slider.value = toSlider(entry.param, v);
         entry.slider.setAttribute("aria-valuetext", `${fmt(v)} ${entry.param.unit}`.trim());

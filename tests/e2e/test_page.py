@@ -187,7 +187,8 @@ _CONTROLS_JS = """(tab) => {
         const by = n.getAttribute('aria-labelledby');
         if (n.tagName === 'BUTTON') label = n.textContent.trim();
         else if (n.labels && n.labels.length) label = n.labels[0].textContent.trim();
-        else if (by) label = document.getElementById(by).textContent.trim();
+        else if (by) label = by.split(' ')  // a table's cell: its column and row headers
+            .map((i) => document.getElementById(i).textContent.trim()).join(' ');
         let role = n.getAttribute('role');
         const kinds = {number: 'spinbutton', range: 'slider', checkbox: 'checkbox'};
         if (!role) role = n.tagName === 'BUTTON' ? 'button'
