@@ -56,7 +56,7 @@ def _instructions(heavy: int, n: int, every: int) -> int:
                            table=st.table)
     width = prog.layout.width
     fn = prog._pack(n, (True,) * width, (0, every))
-    return fn.n_instructions()
+    return fn.fn.n_instructions()
 
 
 def test_derived_outputs_cost_only_at_recorded_steps():

@@ -43,7 +43,7 @@ from .plant import Plant
 from .solvers import ButcherTable, explicit_rk_step
 from .workers import lower_priority
 
-__all__ = ["Layout", "StepProgram", "compile_program", "chunk_shapes", "BLOW_UP", "PACKED_MAX",
+__all__ = ["Evaluation", "Layout", "StepProgram", "compile_program", "chunk_shapes", "BLOW_UP", "PACKED_MAX",
            "EXPAND_MAX"]
 
 #: A state beyond this magnitude counts as a diverging run.
@@ -117,6 +117,35 @@ class Layout:
         return self.nl + self.nu + self.nd + (self.nu if self.delayed else 0)
 
 
+class Evaluation:
+    """A packed function called through CasADi's buffer interface (`casadi.Function.buffer`).
+
+    Its one input and one output are NumPy arrays of its own, one pair per thread (the event
+    loop and the workers that rehearse a change call the same function), so a call neither
+    converts a NumPy array to a DM nor the result back: that conversion cost as much as the
+    arithmetic of a period (measured on DC motor + PID, 50 steps: 109-138 us a call through
+    DM, 59 us through the buffer, the same numbers to the last bit).
+    """
+
+    def __init__(self, fn: ca.Function) -> None:
+        self.fn = fn
+        self._local = threading.local()
+
+    def __call__(self, parts: list[Any]) -> np.ndarray:
+        """The output for the input made of ``parts`` laid end to end (a new array)."""
+        mine = getattr(self._local, "io", None)
+        if mine is None:
+            buf, run = self.fn.buffer()
+            arg, res = np.zeros(self.fn.nnz_in(0)), np.zeros(self.fn.nnz_out(0))
+            buf.set_arg(0, memoryview(arg))
+            buf.set_res(0, memoryview(res))
+            mine = self._local.io = (buf, run, arg, res)  # the buffer must outlive the arrays
+        _, run, arg, res = mine
+        np.concatenate(parts, out=arg)
+        run()
+        return res.copy()
+
+
 @dataclass
 class StepProgram:
     """A compiled step and its ``n``-fold repetitions (built on demand, cached).
@@ -136,9 +165,9 @@ class StepProgram:
     #: first-stage inputs; None for a plant without derived outputs.
     derived: ca.Function | None = None
     _repeats: dict[int, ca.Function] = field(default_factory=dict)
-    _packed: OrderedDict[tuple, ca.Function] = field(default_factory=OrderedDict)
+    _packed: OrderedDict[tuple, Evaluation] = field(default_factory=OrderedDict)
     #: The fully varying variants built by `warm`: the fallback of every chunk, never evicted.
-    _pinned: dict[tuple, ca.Function] = field(default_factory=dict)
+    _pinned: dict[tuple, Evaluation] = field(default_factory=dict)
     #: Keys the background packer is building (each is submitted once).
     _in_flight: set[tuple] = field(default_factory=set)
     _lock: threading.Lock = field(default_factory=threading.Lock)
@@ -253,10 +282,10 @@ class StepProgram:
         parts = [z0, p, bias, [t0], grid[~rows, 0], grid[rows].ravel(order="F")]
         if jumps:
             parts.append(left[np.array(jumps)].ravel(order="F"))  # type: ignore[index]
-        return np.array(fn(np.concatenate(parts)).nonzeros())
+        return fn(parts)
 
     def _ready(self, n: int, varying: tuple[bool, ...], record: tuple[int, int] | None,
-               jumps: tuple[bool, ...] = ()) -> ca.Function | None:
+               jumps: tuple[bool, ...] = ()) -> Evaluation | None:
         key = (n, varying, record, jumps)
         with self._lock:
             fn = self._pinned.get(key) or self._packed.get(key)
@@ -272,7 +301,7 @@ class StepProgram:
                 self._in_flight.discard(key)
 
     def _packed_fn(self, n: int, varying: tuple[bool, ...], record: tuple[int, int] | None,
-                   jumps: tuple[bool, ...] = ()) -> ca.Function:
+                   jumps: tuple[bool, ...] = ()) -> Evaluation:
         fn = self._ready(n, varying, record, jumps)
         if fn is not None:
             return fn
@@ -285,7 +314,7 @@ class StepProgram:
         return fn
 
     def _pack(self, n: int, varying: tuple[bool, ...], record: tuple[int, int] | None,
-              jumps: tuple[bool, ...] = ()) -> ca.Function:
+              jumps: tuple[bool, ...] = ()) -> Evaluation:
         st = self.step
         nz, np_, nb = st.size1_in(0), st.size1_in(3), st.size1_in(4)
         m = self.sub
@@ -353,11 +382,11 @@ class StepProgram:
                                 ca.repmat(p, 1, k))
         return ca.vertcat(rec, g)
 
-    def _finish(self, fn: ca.Function) -> ca.Function:
+    def _finish(self, fn: ca.Function) -> Evaluation:
         """``fn`` expanded into one flat SX program, which runs up to twice as fast in CasADi's
         virtual machine as the nested MX calls of mapaccum, where the step is small enough
-        for that to pay (`EXPAND_MAX`)."""
-        return fn.expand() if self.step.n_instructions() <= EXPAND_MAX else fn
+        for that to pay (`EXPAND_MAX`), ready to be called through its buffer."""
+        return Evaluation(fn.expand() if self.step.n_instructions() <= EXPAND_MAX else fn)
 
 
 #: Packs the variants `StepProgram._call` found missing, one at a time, off the event loop.
