@@ -242,6 +242,16 @@ def sigma(kind: int, d, r, R):
     return 0
 
 
+def _scaled_sigma(kind: int, d, r, R) -> tuple[Any, float]:
+    """``(s, c)`` with ``c s`` the switch `sigma`, in the fewest operations per pair: the smooth
+    map as ``1 + tanh(a - b d)`` (its ``a``, ``b`` computed once) and ``c = 1/2`` applied after
+    the sums."""
+    if kind == 2:
+        c = np.pi / (R - r)
+        return 1 + ca.tanh(c * (R + r) - (2 * c) * d), 0.5
+    return sigma(kind, d, r, R), 1.0
+
+
 def _swarm_size(plant: Any) -> int:
     """N of a plant laid out like `plants/swarm.py` (poses x1_i, x2_i, x3_i; inputs v1_i, v2_i);
     raise ValueError otherwise."""
@@ -409,15 +419,23 @@ class Flocking(Controller):
                 X2 = ca.vertcat(*[q[1] for q in pos])
                 dx, dy = X1[first] - X1[second], X2[first] - X2[second]
                 d2 = ca.fmax(dx * dx + dy * dy, EPS)
-                g = sigma(avoid, ca.sqrt(d2), r, R) / d2
-                # Robot i is pushed by +g dx of its pairs (i, j) and by -g dx of (j, i): an
-                # incidence matrix whose column k holds +1 at row first[k] < second[k], then -1
-                # (nonzeros in the column-major order of the sparsity).
-                inc = ca.DM(ca.Sparsity.triplet(n, len(first), first + second,
-                                                  list(range(len(first))) * 2),
-                            [1.0, -1.0] * len(first))
-                px, py = ca.mtimes(inc, g * dx), ca.mtimes(inc, g * dy)
-                push = [[px[i], py[i]] for i in range(n)]
+                s, scale = _scaled_sigma(avoid, ca.sqrt(d2), r, R)
+                g = s / d2
+                gx, gy = g * dx, g * dy
+                # Robot i is pushed by +g dx of its pairs (i, j) and by -g dx of (j, i): sums
+                # of slices (an incidence product multiplied every term by +-1: 3 of some 21
+                # operations a pair, the cost of a large swarm's step).
+                ahead = [[] for _ in range(n)]
+                behind = [[] for _ in range(n)]
+                for k, (i, j) in enumerate(zip(first, second, strict=True)):
+                    ahead[i].append(k)
+                    behind[j].append(k)
+
+                def total(v, i):
+                    return ((ca.sum1(v[ahead[i]]) if ahead[i] else 0)
+                            - (ca.sum1(v[behind[i]]) if behind[i] else 0))
+
+                push = [[scale * total(gx, i), scale * total(gy, i)] for i in range(n)]
             on = p["obstacles"] > 0.5
             for ox, oy, orad in ((sig.d[a], sig.d[b], sig.d[c]) for a, b, c in self._obst):
                 for i in range(n):
