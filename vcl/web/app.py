@@ -18,6 +18,7 @@ from .assets import Assets
 from .catalog import build_catalog
 from .limits import HeaderLimit
 from .paths import asset_folder
+from .plugin_watch import PluginWatcher
 from .security import SecurityHeaders
 
 __all__ = ["create_app"]
@@ -57,6 +58,11 @@ def create_app(settings: Settings | None = None, registry: Registry | None = Non
             await loop.run_in_executor(manager.workers.compiler, manager.warm_defaults)
         except Exception as exc:  # noqa: BLE001 - a module that fails here fails in a session too
             log.warning("warming the default structure failed: %r", exc)
+        watching = None
+        if settings.plugins:
+            # A module saved while the server runs: checked again, last good version kept.
+            watching = loop.create_task(PluginWatcher(app, list(settings.plugins)).run(),
+                                        name="vcl-plugin-watch")
         if manager.labs is not None:
             # Read the labs once now: a malformed file is in the log at start, not at first use.
             for entry in await loop.run_in_executor(manager.workers.threads,
@@ -64,6 +70,8 @@ def create_app(settings: Settings | None = None, registry: Registry | None = Non
                 if entry.lab is not None:
                     log.info("lab %r served at /lab/%s/", entry.lab.title, entry.name)
         yield
+        if watching is not None:
+            watching.cancel()
         await manager.close()
 
     app = FastAPI(title="VCL", version=__version__, lifespan=lifespan,

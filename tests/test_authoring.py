@@ -1,0 +1,117 @@
+"""Authoring that checks itself (issue 10): `vcl check` names the file, the line and the module
+of each problem in a sentence, and `--watch` checks again on every save.
+
+The reference for each line is the module's own text: the line that holds what the message
+names (found by reading the file here, not by the checker's code).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from vcl.authoring import check_path
+from vcl.cli import main
+
+BROKEN = Path(__file__).parent / "plugins" / "broken"
+GOOD = Path(__file__).parent / "plugins" / "good"
+
+UNSTABLE = '''"""x' = x: it leaves any start but 0."""
+
+from vcl import Plant, Variable, register_plant
+
+
+@register_plant
+class Unstable(Plant):
+    name = "unstable"
+    title = "Unstable"
+    doc = "x' = x"
+    states = (Variable("x", "x", "", "#1f77b4", "state"),)
+    inputs = (Variable("u", "u", "", "#d62728", "mv"),)
+    outputs = (Variable("x", "x", "", "#1f77b4", "pv"),)
+    pairings = {"u": ("x",)}
+
+    def x0(self):
+        return [1.0]
+
+    def f(self, t, x, u, d, p):
+        return [x[0] + u[0]]
+'''
+
+
+def _line_of(path: Path, text: str) -> int:
+    return next(i for i, line in enumerate(path.read_text().splitlines(), 1) if text in line)
+
+
+def test_each_problem_is_named_by_file_line_and_module():
+    passed, findings = check_path(BROKEN, run_steps=0)
+    by_file = {Path(f.file).name: f for f in findings}
+    colour = by_file["bad_colour.py"]
+    assert colour.line == _line_of(BROKEN / "bad_colour.py", '"blue", "state"')
+    assert colour.name == "plant 'bad_colour'" and "colour 'blue' is not #rrggbb" in \
+        colour.message
+    length = by_file["wrong_length.py"]
+    assert length.line == _line_of(BROKEN / "wrong_length.py", "def f(")
+    assert "f returns 2 values for 1 states" in length.message
+    raises = by_file["raises_on_import.py"]
+    assert raises.line == _line_of(BROKEN / "raises_on_import.py", "raise RuntimeError")
+    assert "cannot be imported (RuntimeError: this plugin is broken on purpose)" in \
+        raises.message
+    assert by_file["exits_on_import.py"].line == _line_of(BROKEN / "exits_on_import.py",
+                                                          'sys.exit("')
+    assert "plant 'integrator'" in passed  # good_plant.py, beside the broken ones
+
+
+def test_a_syntax_error_and_a_plant_that_blows_up(tmp_path):
+    bad = tmp_path / "typo.py"
+    bad.write_text("from vcl import Plant\n\nclass A(Plant)\n    pass\n")
+    (finding,) = check_path(bad)[1]
+    assert (finding.line, finding.name) == (3, "typo.py")
+    assert "a syntax error: expected ':'" in finding.message
+    unstable = tmp_path / "unstable.py"
+    unstable.write_text(UNSTABLE)
+    (finding,) = check_path(unstable)[1]
+    # x = e^t passes 1e9 at t = ln(1e9) = 20.7 s, well within 10^5 steps of 1 ms.
+    assert "100,000 RK steps at the defaults in Manual do not stay finite" in finding.message
+    assert "diverged at t = 20.7" in finding.message
+    assert finding.line == _line_of(unstable, "def f(")
+
+
+def test_vcl_check_prints_one_line_per_problem_and_its_status(capsys):
+    assert main(["check", str(GOOD / "first_order.py"), "--steps", "1000"]) == 0
+    assert "plant 'first_order': OK" in capsys.readouterr().out
+    assert main(["check", str(BROKEN / "wrong_length.py")]) == 1
+    out = capsys.readouterr().out
+    line = _line_of(BROKEN / "wrong_length.py", "def f(")
+    assert f"wrong_length.py:{line}: plant 'wrong_length': f returns 2 values" in out
+
+
+def test_watch_checks_again_on_every_save(tmp_path):
+    module = tmp_path / "lag.py"
+    module.write_text((GOOD / "first_order.py").read_text())
+    proc = subprocess.Popen([sys.executable, "-m", "vcl.cli", "check", "--watch", "--steps",
+                             "0", str(module)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
+    try:
+        seen: list[str] = []
+
+        def until(text: str, timeout: float = 120.0) -> None:
+            deadline = time.monotonic() + timeout
+            while time.monotonic() < deadline:
+                line = proc.stdout.readline()
+                seen.append(line)
+                if text in line:
+                    return
+            raise AssertionError(f"{text!r} never printed: {seen}")
+
+        until("watching for changes")
+        module.write_text(module.read_text().replace('"#1f77b4", "state"', '"navy", "state"'))
+        until("colour 'navy' is not #rrggbb")
+        assert f"lag.py:{_line_of(module, 'navy')}: plant 'first_order'" in seen[-1]
+        module.write_text((GOOD / "first_order.py").read_text())
+        until("plant 'first_order': OK")
+    finally:
+        proc.kill()
+        proc.wait()

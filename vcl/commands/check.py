@@ -1,0 +1,59 @@
+"""``vcl check FILE.py|DIR``: check plant and controller modules as the server would load them.
+
+Each problem is one line, ``file:line: plant 'name': what is wrong`` (an editor jumps to it);
+``--watch`` checks again on every save. Exit status 1 when a module has a problem.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "check", help="check plant and controller modules: problems by file and line "
+        "(docs/authoring.md)",
+        description="Import each module (a *.py file, a package folder, or every module of a "
+        "folder), run the contract checks the server runs at registration, and run each plant "
+        "for 10^5 RK steps at its defaults in Manual. Every problem is printed as "
+        "file:line: name: sentence. Exit status 1 when a module has a problem.")
+    p.add_argument("paths", type=Path, nargs="+", metavar="FILE.py|DIR")
+    p.add_argument("--watch", action="store_true",
+                   help="check again whenever a module file changes (Ctrl-C ends)")
+    p.add_argument("--steps", type=int, default=None,
+                   help="RK steps each plant runs at its defaults (default 100000; 0 skips)")
+
+
+def _check_all(paths: list[Path], steps: int | None) -> int:
+    from ..authoring import RUN_STEPS, check_path
+
+    started = time.perf_counter()
+    bad = 0
+    for path in paths:
+        passed, findings = check_path(path, RUN_STEPS if steps is None else steps)
+        for f in findings:
+            print(f)
+        for name in passed:
+            print(f"{path}: {name}: OK")
+        bad += len(findings)
+    took = time.perf_counter() - started
+    print(f"{'no problems' if not bad else f'{bad} problem' + ('s' if bad > 1 else '')} "
+          f"({took:.1f} s)", file=sys.stderr)
+    sys.stdout.flush()
+    return 1 if bad else 0
+
+
+def run(args: argparse.Namespace) -> int:
+    status = _check_all(args.paths, args.steps)
+    if not args.watch:
+        return status
+    from ..authoring import watch
+
+    print("watching for changes (Ctrl-C ends)", file=sys.stderr)
+    watch(args.paths, lambda: _check_all(args.paths, args.steps))
+    return status
