@@ -9,7 +9,14 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from vcl import Controller, ControlStructure, Parameter, Signals, register_controller
+from vcl import (
+    Controller,
+    ControlStructure,
+    DesignDynamics,
+    Parameter,
+    Signals,
+    register_controller,
+)
 from vcl.model import ParameterError
 
 DOC = r"""
@@ -32,7 +39,10 @@ Corrections used (DESIGN.md section 3): $v_1$ is the length of $\chi$, not of $\
 the heading of $\chi$ is `atan2(chi2, chi1)` and the heading error is wrapped to $(-\pi, \pi]$
 (item 7). With $\dot x \approx \chi$ the position error obeys $\ddot e = k_2 \dot e + k_1 e$ in
 $x_1$ and $\ddot e = k_4 \dot e + k_3 e$ in $x_2$: the loop is stable when every $k$ is negative
-(the poles of $s^2 - k_2 s - k_1$ and $s^2 - k_4 s - k_3$; a note says when they are not).
+(the poles of $s^2 - k_2 s - k_1$ and $s^2 - k_4 s - k_3$). The **Analysis** tab shows these
+poles for the present gains, the step response $-k_1/(s^2 - k_2 s - k_1)$ of a robot whose
+reference position steps, and a warning when a gain choice makes them unstable; a note under the
+gains says so too.
 
 ### The leader and its path
 
@@ -556,6 +566,20 @@ class Flocking(Controller):
     def error_poles(p) -> tuple[np.ndarray, np.ndarray]:
         """Roots of s² - k2 s - k1 and s² - k4 s - k3: the linear position-error dynamics."""
         return (np.roots([1.0, -p["k2"], -p["k1"]]), np.roots([1.0, -p["k4"], -p["k3"]]))
+
+    def design_dynamics(self, p) -> list[DesignDynamics]:
+        """The position error per axis with ``x' = chi``: ``e'' = k2 e' + k1 e`` (x1) and
+        ``e'' = k4 e' + k3 e`` (x2); as the robot's response to a step of its reference
+        position alone, ``X/X_ref = -k1 / (s^2 - k2 s - k1)``."""
+        out = []
+        for axis, kp_, kv in (("x1", "k1", "k2"), ("x2", "k3", "k4")):
+            out.append(DesignDynamics(
+                f"Position error in {axis} (s² - {kv} s - {kp_})",
+                (-float(p[kp_]),), (1.0, -float(p[kv]), -float(p[kp_])),
+                step=f"a unit step of the reference position {axis}_ref (its derivatives not "
+                     "fed forward): the robot's position",
+                advice=f"make both {kp_} and {kv} negative"))
+        return out
 
     def notes(self) -> list[str]:
         out = list(super().notes())

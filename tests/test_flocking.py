@@ -53,6 +53,57 @@ def test_the_error_poles_are_the_analytic_roots_and_a_bad_gain_is_noted():
     assert any("x1 error dynamics are unstable" in n for n in sim.controller.notes())
 
 
+def test_the_analysis_shows_the_error_dynamics_and_a_robot_follows_their_step_response():
+    """The Analysis tab's dynamics of the gains: poles numpy's roots of s^2 - k2 s - k1 and
+    s^2 - k4 s - k3, the unit-step response the closed form 1 - (1 + 10 t) e^(-10 t) of
+    (s + 10)^2 at Table 5-1's gains, which one robot follows when its reference position steps
+    by 1 m (a step of the centroid's set point moves the path and is not differentiated); a
+    positive k2 is flagged unstable with what to change."""
+    from vcl.analysis import analyse_input, analysis_input
+    from vcl.signals import Signal
+
+    sim = Simulation(REG.plant("swarm")({"N": 1}),
+                     REG.controller("flocking")({"bumpless": 0, "chi1_0": 0.0, "chi2_0": 0.0,
+                                                 "path": 2, "v_line": 0.0, "c1": 3.0,
+                                                 "c2": 2.0, "k3": -30.0, "k4": -4.0}))
+    sim.set_signal("setpoint:cx", Signal("step", amplitude=1.0, start=0.5))
+    sim.set_signal("setpoint:cy", Signal("constant", offset=0.0))
+    sim.set_mode("auto")
+    sim.advance(1500)
+    cols, data = sim.history.table()
+    t = data[:, 0]
+    tau = np.clip(t - 0.5, 0.0, None)
+    closed = 1 - (1 + 10 * tau) * np.exp(-10 * tau)
+    assert np.abs(col(cols, data, "x1_1") - (3 + closed)).max() < 1e-6
+    assert np.abs(col(cols, data, "x2_1") - 2).max() < 1e-12
+
+    designs = analyse_input(analysis_input(sim))["designs"]
+    assert [d["title"] for d in designs] == ["Position error in x1 (s² - k2 s - k1)",
+                                             "Position error in x2 (s² - k4 s - k3)"]
+    for d, (kv, kp_) in zip(designs, ((-20.0, -100.0), (-4.0, -30.0)), strict=True):
+        got = np.sort_complex([complex(p["re"], p["im"]) for p in d["poles"]])
+        assert np.allclose(got, np.sort_complex(np.roots([1, -kv, -kp_])), atol=1e-9)
+        assert d["stable"] and d["warning"] is None
+    # The settling time docs/analysis.md states: scipy's root of 1 - (1 + 10 t) e^(-10 t) = 0.98.
+    from pathlib import Path
+
+    from scipy.optimize import brentq
+
+    settle = brentq(lambda t: 1 - (1 + 10 * t) * np.exp(-10 * t) - 0.98, 0.1, 2.0)
+    assert designs[0]["settling_time"] == pytest.approx(settle, abs=1e-4)
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "analysis.md").read_text("utf-8")
+    assert f"settling (2 %) in {settle:.4f} s" in doc
+    step = designs[0]["step"]
+    ts = np.array(step["t"])
+    assert np.abs(np.array(step["y"]) - (1 - (1 + 10 * ts) * np.exp(-10 * ts))).max() < 1e-9
+    assert step["final"] == pytest.approx(1.0)
+
+    sim.set_controller_params({"k2": 5.0})
+    bad = analyse_input(analysis_input(sim))["designs"][0]
+    assert not bad["stable"] and bad["stability"] == "unstable"
+    assert "Re s = 2.5" in bad["warning"] and "make both k1 and k2 negative" in bad["warning"]
+
+
 @pytest.mark.parametrize("kind, avoid", [("none", 0), ("nonsmooth", 1), ("smooth", 2)])
 def test_rk4_at_1_ms_matches_dop853_on_the_three_robot_scenario(kind, avoid):
     T = 3.0

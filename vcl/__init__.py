@@ -8,7 +8,7 @@ import sys as _sys
 import types as _types
 from pathlib import Path as _Path
 
-from .controller import Action, ActionResult, Controller, ControlStructure, Signals
+from .controller import Action, ActionResult, Controller, ControlStructure, DesignDynamics, Signals
 from .model import Parameter, ParameterError, Variable
 from .plant import Plant
 from .registry import read_asset, register_controller, register_plant
@@ -18,6 +18,7 @@ __all__ = [
     "ActionResult",
     "Controller",
     "ControlStructure",
+    "DesignDynamics",
     "Parameter",
     "ParameterError",
     "Plant",

@@ -33,7 +33,7 @@ import numpy as np
 from .model import Parameter, Variable, defaults, validate_params
 
 __all__ = ["Controller", "ControlStructure", "Signals", "Action", "ActionResult",
-           "error_feedback"]
+           "DesignDynamics", "Prediction", "error_feedback"]
 
 Sym = Any
 
@@ -94,6 +94,34 @@ class ActionResult:
     params: dict[str, float] = field(default_factory=dict)
     message: str = ""
     details: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class DesignDynamics:
+    """A continuous transfer function ``num(s)/den(s)`` (coefficients, highest power first)
+    that a controller's gains place, with what it describes (`Controller.design_dynamics`)."""
+
+    title: str
+    num: tuple[float, ...]
+    den: tuple[float, ...]
+    #: What the unit step is a step of, in words.
+    step: str = "unit step"
+    #: What to change when they are unstable, in words.
+    advice: str = ""
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """The trajectories one sample of a predictive controller predicts (`Controller.predicted`).
+
+    ``series`` maps a plant variable's name (a CV or an MV) to its polyline ``(t, y)``: times
+    in simulated seconds from the sample's time ``t0`` on, values in the variable's units (an
+    MV as a staircase, held between moves). ``sample`` counts the controller's samples, so a
+    reader can tell a new prediction from the one it has."""
+
+    t0: float
+    sample: int
+    series: dict[str, tuple[list[float], list[float]]]
 
 
 @dataclass
@@ -178,6 +206,9 @@ class Controller:
     #: declared per build like a plant's variables and given by `recorded_values` after each
     #: sample; held between samples, empty in Manual, charted and exported like any column.
     recorded: tuple[Variable, ...] = ()
+    #: True when `predicted` gives the trajectories the latest sample predicts (an MPC's): the
+    #: page offers to overlay them on the chart.
+    predicts: ClassVar[bool] = False
 
     def __init__(
         self,
@@ -344,11 +375,22 @@ class Controller:
         """The values of `recorded` after the latest `step` (NaN where there is none yet)."""
         return [float("nan")] * len(self.recorded)
 
+    def predicted(self) -> Prediction | None:
+        """What the latest sample predicts (`predicts` controllers): the CVs and MVs over the
+        horizon as polylines in absolute units and simulated time; None before a sample."""
+        return None
+
     # -- analysis ------------------------------------------------------------------------------
     def transfer_function(self, p: Mapping[str, float], dt: float) -> Any | None:
         """The per-loop transfer function from error to MV of a decentralised linear controller
         (``control.TransferFunction``, the same on every loop), or None."""
         return None
+
+    def design_dynamics(self, p: Mapping[str, float]) -> list[DesignDynamics]:
+        """Linear dynamics that the gains place although the loop is not linear (a flocking
+        law's position error per axis): the Analysis tab shows each one's poles and unit-step
+        response and says when they are unstable. Empty (the default): none."""
+        return []
 
     def linear_model(self, p: Mapping[str, float], dt: float) -> Any | None:
         """The controller as a ``control.StateSpace`` from ``[r (CVs); outputs (all)]`` to the
@@ -399,6 +441,7 @@ class Controller:
             "sampled": cls.sampled,
             "decentralised": cls.decentralised,
             "recorded": [v.info() for v in getattr(instance, "recorded", cls.recorded)],
+            "predicts": cls.predicts,
             "actions": [{"name": a.name, "label": a.label, "description": a.description,
                          "unavailable": a.available(getattr(instance, "plant", None))}
                         for a in cls.actions],

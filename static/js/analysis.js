@@ -174,8 +174,16 @@ class AnalysisTab {
     this.summary = el("ul", { class: "analysis-summary", id: "analysis-summary" });
     this.poleTable = el("table", { class: "pole-table", id: "analysis-poles" });
     const grid = el("div", { class: "analysis-graphs" });
+    // Dynamics the controller's gains place (a flocking law's position errors): shown even
+    // when the loop itself has no linear model.
+    this.designs = el("section", { class: "analysis-designs", id: "analysis-designs", hidden: true, "aria-labelledby": "analysis-designs-title" },
+      el("h3", { id: "analysis-designs-title", text: "Dynamics the gains place" }));
+    this.designGrid = el("div", { class: "analysis-graphs" });
+    this.designText = el("div", { class: "analysis-design-text" });
+    this.designs.append(this.designText, this.designGrid);
+    this.designGraphs = [];
     this.root.append(
-      this.banner, this.busy, this.error, this.loopField, this.context,
+      this.banner, this.busy, this.error, this.loopField, this.context, this.designs,
       el("h3", { text: "Transfer function" }), this.tf, this.coeffs,
       el("h3", { text: "Summary" }), this.summary, this.poleTable,
       el("h3", { text: "Graphs" }), grid,
@@ -194,6 +202,7 @@ class AnalysisTab {
     this.banner.textContent = msg.banner;
     this.banner.dataset.loop = msg.closed ? "closed" : "open";
     this.root.dataset.loop = msg.closed ? "closed" : "open";
+    this.renderDesigns(msg.designs ?? []);
     if (msg.error) {
       this.error.hidden = false;
       this.error.textContent = msg.error;
@@ -221,6 +230,37 @@ class AnalysisTab {
     this.summary.replaceChildren(...msg.summary.text.map((t) => el("li", { text: t })));
     this.renderPoleTable(msg.summary.poles);
     this.renderGraphs(msg);
+  }
+
+  renderDesigns(designs) {
+    this.designs.hidden = designs.length === 0;
+    const blocks = designs.map((d, k) => {
+      const poles = d.poles.map((p) => `${complexText(p)} (damping ${fmt(p.damping, 3)}, ω_n ${fmt(p.wn)} rad/s)`).join("; ");
+      const verdict = d.warning
+        ? el("p", { class: "analysis-warning", role: "alert", id: `analysis-design-${k}-verdict`, text: d.warning })
+        : el("p", { class: "analysis-design-ok", id: `analysis-design-${k}-verdict`, text: `Stable: 2 % settling time ${fmt(d.settling_time)} s, overshoot ${fmt(d.overshoot, 3)} %.` });
+      const tf = el("div", { class: "analysis-tf" });
+      tf.innerHTML = d.tf.mathml; // built by the server from numbers only
+      return el("div", { class: "analysis-design", id: `analysis-design-${k}` },
+        el("h4", { text: d.title }), tf,
+        el("p", { class: "coeffs", id: `analysis-design-${k}-poles`, text: `Poles: ${poles}.` }), verdict,
+        el("p", { class: "coeffs", text: `Its unit-step response (below): ${d.step_of}.` }));
+    });
+    this.designText.replaceChildren(...blocks);
+    designs.forEach((d, k) => {
+      if (!this.designGraphs[k]) {
+        this.designGraphs[k] = new Graph(this.designGrid, { id: `design-${k}`, title: "", axes: [["xaxis", "t"], ["yaxis", "y"]] }, "analysis");
+      }
+      const graph = this.designGraphs[k];
+      graph.figure.hidden = false;
+      graph.figure.querySelector("figcaption").textContent = `Unit-step response, ${d.title}`;
+      const traces = [{ x: d.step.t, y: d.step.y, type: "scatter", mode: "lines", name: "response", line: { color: "#1f77b4", width: 2 } }];
+      if (d.step.final !== null) {
+        traces.push({ x: [d.step.t[0], d.step.t[d.step.t.length - 1]], y: [d.step.final, d.step.final], type: "scatter", mode: "lines", name: "final value", line: { color: "#888", dash: "dot", width: 1 } });
+      }
+      graph.draw(traces, baseLayout("t (s)", "response"));
+    });
+    this.designGraphs.slice(designs.length).forEach((g) => { g.figure.hidden = true; });
   }
 
   renderPoleTable(rows) {
@@ -326,6 +366,9 @@ const CSS = `
 .axis-controls { display: flex; flex-wrap: wrap; gap: 4px 8px; align-items: center; font-size: 0.85em; }
 .axis-controls input { width: 6.5em; }
 .axis-pair { display: inline-flex; gap: 4px; align-items: center; white-space: nowrap; }
+.analysis-warning { color: #8a1c00; background: #fdecea; border-left: 4px solid #c0392b; padding: 4px 8px; font-weight: 600; }
+.analysis-design-ok { color: #1e5e2e; }
+.analysis-design h4 { margin: 8px 0 2px; }
 .pole-table { border-collapse: collapse; margin: 6px 0; }
 .pole-table th, .pole-table td { border: 1px solid #d6dde5; padding: 2px 8px; text-align: right; }
 `;

@@ -3,6 +3,7 @@ run, and see the robots drawn in the arena where the server puts them."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from tests.e2e._page import button, state, wait_until
@@ -141,4 +142,33 @@ def test_a_path_drawn_on_the_arena_becomes_the_leaders_path(lab_page):
     assert pts[0] == pytest.approx((1, 1), abs=0.03)
     assert pts[3] == pytest.approx((1 + 8 * 3 / 13, 1), abs=0.05)  # 3/13 of the 8 m outline
     assert button(page, "Draw path").get_attribute("aria-pressed") == "false"
+    assert not [e for e in rec.errors if "favicon" not in e], rec.errors
+
+
+def test_the_analysis_tab_shows_the_error_dynamics_and_warns_of_a_bad_gain(lab_page):
+    """The poles of s^2 - k2 s - k1 (Table 5-1's gains: (s + 10)^2), the settling time of its
+    step response against scipy's root of 1 - (1 + 10 t) e^(-10 t) = 0.98, and a plain
+    warning, announced, when k2 > 0 makes them unstable."""
+    from scipy.optimize import brentq
+
+    page, rec = lab_page
+    _swarm_under_flocking(page)
+    page.get_by_role("tab", name="Analysis", exact=True).click()
+    page.wait_for_selector("#analysis-designs:not([hidden]) #analysis-design-1", timeout=60000)
+    assert page.locator("#analysis-design-0-poles").inner_text().startswith("Poles: -10 (")
+    ts = brentq(lambda t: 1 - (1 + 10 * t) * np.exp(-10 * t) - 0.98, 0.1, 2.0)
+    verdict = page.locator("#analysis-design-0-verdict").inner_text()
+    assert f"settling time {float(f'{ts:.4g}'):g} s" in verdict, verdict
+    caption = page.get_by_role("figure", name="Unit-step response, Position error in x1 "
+                               "(s² - k2 s - k1)")
+    assert caption.get_by_role("button", name="Reset axes").count() == 1
+    k2 = page.get_by_role("spinbutton", name="k2", exact=True)
+    k2.fill("5")
+    k2.press("Enter")
+    alert = page.locator("#analysis-design-0-verdict[role=alert]")
+    alert.wait_for(timeout=30000)
+    text = alert.inner_text()
+    assert "unstable" in text and "Re s = 2.5" in text and "make both k1 and k2 negative" in text
+    # the x2 axis keeps its own gains
+    assert "Stable" in page.locator("#analysis-design-1-verdict").inner_text()
     assert not [e for e in rec.errors if "favicon" not in e], rec.errors

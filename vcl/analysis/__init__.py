@@ -23,6 +23,7 @@ import control
 import numpy as np
 import scipy.signal
 
+from ..controller import DesignDynamics
 from ..model import Variable
 from ..protocol import json_safe
 from .linearise import OperatingPoint, linearise
@@ -198,6 +199,8 @@ class AnalysisInput:
     controller_title: str
     gain_name: str | None  # the gain the root locus varies (None: a factor on the law)
     gain: float
+    #: Linear dynamics the controller's gains place (`Controller.design_dynamics`).
+    designs: tuple[DesignDynamics, ...] = ()
 
 
 def _qualname(obj: Any) -> str:
@@ -227,6 +230,7 @@ def analysis_input(sim: Any, pv: str | None = None) -> AnalysisInput:
         outputs=tuple(plant.outputs), display=display, point=point.describe(plant),
         controller_title=ctrl.title, gain_name=gain_name,
         gain=float(ctrl.params[gain_name]) if gain_name else 1.0,
+        designs=tuple(ctrl.design_dynamics(ctrl.params)),
     )
 
 
@@ -245,8 +249,11 @@ def analyse(sim: Any, pv: str | None = None) -> dict[str, Any]:
     -------
     dict
         ``banner``, ``closed``, ``pair``, ``tf``, ``poles``, ``zeros``, ``step``, ``bode``,
-        ``nyquist``, ``nichols``, ``root_locus``, ``summary``, ``controller``, ``notes`` and
-        ``elapsed_ms``; an ``error`` text instead of the figures when the analysis failed.
+        ``nyquist``, ``nichols``, ``root_locus``, ``summary``, ``controller``, ``notes``,
+        ``designs`` (per `Controller.design_dynamics`: title, transfer function, poles, step
+        response, step figures, stability and a ``warning`` when unstable) and
+        ``elapsed_ms``; an ``error`` text instead of the figures when the analysis failed
+        (``designs`` are given then too).
         Never contains NaN or Infinity.
     """
     out = analyse_input(analysis_input(sim, pv))
@@ -265,8 +272,29 @@ def analyse_input(inp: AnalysisInput) -> dict[str, Any]:
         result = {"banner": BANNER_CLOSED if closed else BANNER_OPEN, "closed": closed,
                   "error": f"the analysis failed for this configuration: {exc}"}
     out = dict(result)
+    # Apart from the loop's analysis, which may fail for a plant while these cannot.
+    out["designs"] = [_cached(("design", d), lambda d=d: _design(d)) for d in inp.designs]
     out["elapsed_ms"] = (time.perf_counter() - t0) * 1e3
     return json_safe(out)
+
+
+def _design(d: DesignDynamics) -> dict[str, Any]:
+    """Poles, unit-step response and verdict of dynamics a controller's gains place."""
+    G = control.tf(list(d.num), list(d.den))
+    poles = np.asarray(G.poles(), dtype=complex)
+    stab = stability(poles)
+    t = np.linspace(0.0, t_final(poles, 0.0, 0.0), 400)
+    y = np.asarray(control.step_response(G, T=t).outputs, dtype=float).ravel()
+    dc = float(np.real(G(0))) if stab == "stable" else None
+    worst = float(np.max(poles.real)) if poles.size else 0.0
+    warning = None
+    if stab != "stable":
+        warning = (f"{d.title}: {stab} for these gains (a pole at Re s = {worst:.3g}, "
+                   "at or right of the imaginary axis)" + (f"; {d.advice}" if d.advice else ""))
+    return {"title": d.title, "step_of": d.step, "stability": stab, "stable": stab == "stable",
+            "tf": _public(_tf_data(G, "s", "G")), "poles": pole_table(poles),
+            "step": {"t": t, "y": y, "final": dc}, "warning": warning,
+            **step_figures(t, y, dc)}
 
 
 def _analyse(inp: AnalysisInput) -> dict[str, Any]:
