@@ -230,12 +230,14 @@ class StepProgram:
     def run_recorded(
         self, z0: np.ndarray, t0: float, grid: np.ndarray, p: np.ndarray, bias: np.ndarray,
         first: int, every: int, left: np.ndarray | None = None,
+        varying: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
         """`run`, returning only what the engine records: the final state, and the states, MVs
         and outputs at the start of steps ``first, first + every, ...``, and whether every value
-        of the chunk stayed finite and below `BLOW_UP` (checked inside CasADi)."""
+        of the chunk stayed finite and below `BLOW_UP` (checked inside CasADi). ``varying``:
+        which rows of ``grid`` are not constant, when the caller knows already."""
         n = (grid.shape[1] - 1) // self.sub
-        res = self._call(n, (first, every), z0, t0, grid, p, bias, left)
+        res = self._call(n, (first, every), z0, t0, grid, p, bias, left, varying)
         lay = self.layout
         nz, nr = lay.nx + lay.nxc, lay.nrec
         k = len(range(first, n, every))
@@ -247,10 +249,13 @@ class StepProgram:
 
     def _call(self, n: int, record: tuple[int, int] | None, z0: np.ndarray, t0: float,
               grid: np.ndarray, p: np.ndarray, bias: np.ndarray,
-              left: np.ndarray | None = None) -> np.ndarray:
+              left: np.ndarray | None = None, rows_varying: np.ndarray | None = None
+              ) -> np.ndarray:
         # Rows of the grid that are constant over the chunk (a constant set point, a zero
         # disturbance, the bias) travel as one number each instead of 2n + 1.
-        varying = tuple(bool(v) for v in (grid.min(axis=1) != grid.max(axis=1)))
+        if rows_varying is None:
+            rows_varying = grid.min(axis=1) != grid.max(axis=1)
+        varying = tuple(rows_varying.tolist())
         # Rows that jump at a step's end in this chunk (a step, a square wave's edge) also send
         # their left limits there; almost every chunk has none.
         ends = grid[:, self.sub :: self.sub]

@@ -699,12 +699,15 @@ class Simulation:
         grid_t = prog.grid_times(k0, n)
         u_hold = self.u_hold if self._sampled_auto() else None
         G = self._stage_inputs(grid_t[None, :], u_hold)[0]
-        if not np.isfinite(G).all():
+        # One pass for both: a NaN or an infinity in a column shows in its min or its max.
+        lo, hi = G.min(axis=0), G.max(axis=0)
+        if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
             self._bad_signal(G, grid_t)
+        varying = lo != hi
         # Where a signal varies it may jump at a step's end: the last RK stage of that step
         # takes the value just before the jump (the next step's first, the value after).
         left = None
-        if (G.min(axis=0) != G.max(axis=0)).any():
+        if varying.any():
             ends = grid_t[prog.sub :: prog.sub]
             left = self._stage_inputs(ends[None, :], u_hold, left=True)[0].T
             if not np.isfinite(left).all():
@@ -723,7 +726,8 @@ class Simulation:
             z_end, rec_sel = z_all[:, -1], rec[:, sel]
         else:
             z_end, z_sel, rec_sel, healthy = prog.run_recorded(
-                z0, t_start, G.T, self._params(), self._bias_vector(), first, every, left)
+                z0, t_start, G.T, self._params(), self._bias_vector(), first, every, left,
+                varying)
             if not healthy:  # CasADi's check failed: rerun in full to say where and why
                 z_all, rec = prog.run(z0, t_start, G.T, self._params(), self._bias_vector(),
                                       left)

@@ -58,14 +58,18 @@ class Signal:
 
     def __call__(self, t: np.ndarray | float) -> np.ndarray:
         t = np.asarray(t, dtype=float)
+        # Most signals of a running class are constant, or a step long past: one fill each
+        # (the engine evaluates every signal of every session each period).
+        if self.kind == "constant":
+            return np.full_like(t, self.offset)
+        if self.kind == "step" and t.size and t.min() - self.start >= 0.0:
+            return np.full_like(t, self.offset + self.amplitude)
         s = t - self.start
         # Times are whole multiples of dt / 2 computed in floating point (0.1 * 3 is
         # 0.30000000000000004, 0.7 / 2 * 2 may fall short): a tolerance far below any step keeps
         # a step "at 0.5" acting at 0.5, not at the next RK stage.
         on = s >= -1e-9 * max(1.0, abs(self.start))
         k, a, o = self.kind, self.amplitude, self.offset
-        if k == "constant":
-            return np.full_like(t, o)
         if k == "step":
             shape = np.ones_like(t)
         elif k == "ramp":
