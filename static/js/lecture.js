@@ -69,6 +69,16 @@ export function initLecture(app) {
       ? `Broadcasting · join code ${msg.code} · ${msg.followers} following · ${location.origin}${msg.url}`
       : "Not broadcasting.";
     $("broadcast-status").dataset.code = msg.code ?? "";
+    // The address as a QR code for phones in the room (made by the server, offline).
+    const qr = $("broadcast-qr");
+    if (qr) {
+      qr.hidden = !msg.on;
+      if (msg.on && qr.dataset.code !== msg.code) {
+        qr.src = `/lecture/${encodeURIComponent(msg.code)}/qr.svg`;
+        qr.alt = `QR code of the lecture's address, ${location.origin}${msg.url}`;
+        qr.dataset.code = msg.code;
+      }
+    }
     if (msg.on) tellTab();
   });
   document.addEventListener("vcl:overview", (ev) => showOverview(app, ev.detail, broadcasting));

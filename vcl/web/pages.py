@@ -16,6 +16,7 @@ from ..settings import Settings
 from .assets import asset_response, gzip_page
 from .deps import CatalogDep, ManagerDep, RegistryDep, SettingsDep
 from .paths import asset_folder, plotly_js
+from .qr import qr_svg
 
 __all__ = ["router"]
 
@@ -80,6 +81,19 @@ def lecture_page(code: str, request: Request, catalog: CatalogDep, settings: Set
         raise HTTPException(404, f"there is no lecture {code!r} (it may have ended; check the "
                             "code on the instructor's screen)")
     return _lab_page(request, catalog, settings, lecture.session.lab, follow=lecture.code)
+
+
+@router.get("/lecture/{code}/qr.svg", include_in_schema=False)
+async def lecture_qr(code: str, request: Request, manager: ManagerDep) -> Response:
+    """The lecture's address as a QR code (SVG, made here by segno: nothing from the internet),
+    for the instructor's page to show beside the join code. The address is the one the page
+    was opened at, so a phone in the room reaches the same server."""
+    lecture = manager.lectures.get(code.upper())
+    if lecture is None:
+        raise HTTPException(404, f"there is no lecture {code!r}")
+    url = f"{str(request.base_url).rstrip('/')}/lecture/{lecture.code}/"
+    svg = await asyncio.to_thread(qr_svg, url, f"QR code of {url}")
+    return Response(svg, media_type="image/svg+xml", headers={"Cache-Control": "no-store"})
 
 
 @router.get("/lab/{name}", include_in_schema=False)
