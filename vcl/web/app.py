@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import time
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
@@ -54,10 +55,16 @@ def create_app(settings: Settings | None = None, registry: Registry | None = Non
                 log.error("Redis at %s cannot be reached (%s): sessions are not checkpointed "
                           "until it can", settings.redis, exc)
             manager.keeper.start()
+        # Not in the compile worker: its thread runs at a lower priority (NICE), and on a machine
+        # whose cores are busy with other work (a test run's browsers and servers) a warm-up of
+        # some CPU seconds at a tenth of a core kept the server from answering for minutes.
+        # Nobody is served before start-up ends, so the normal-priority pool waits for nothing.
+        began = time.perf_counter()
         try:
-            await loop.run_in_executor(manager.workers.compiler, manager.warm_defaults)
+            await loop.run_in_executor(manager.workers.threads, manager.warm_defaults)
         except Exception as exc:  # noqa: BLE001 - a module that fails here fails in a session too
             log.warning("warming the default structure failed: %r", exc)
+        log.info("default structure compiled in %.1f s", time.perf_counter() - began)
         watching = None
         if settings.plugins:
             # A module saved while the server runs: checked again, last good version kept.
