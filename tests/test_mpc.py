@@ -110,7 +110,7 @@ def test_every_constrained_sample_of_a_closed_loop_is_scipys_bounded_least_squar
             continue
         seen = ctrl._last
         n += 1
-        v, U, _ = seen
+        v, U = seen[:2]
         law = ctrl._law
         th = ctrl._fast.T @ v
         ref = lsq_linear(law.Au, -law.Ath @ th, bounds=(np.tile(lo, law.Nc),
@@ -280,3 +280,34 @@ def test_the_weights_and_bounds_are_declared_as_table_cells_named_as_shown():
     bad = Parameter("Q_c", "Weight c", "", 1, 0, 2, cell=("t", "c", "Q"))
     with pytest.raises(ContractError, match="column row"):
         _check_parameters((bad,))
+
+
+def test_the_prediction_is_the_models_recursion_from_the_estimate():
+    """`MPC.predicted` (the chart's overlay) against the model run forward sample by sample
+    from the estimate the sample used, with its moves held after Nc: x+ = A x + B u + c + d̂,
+    y = C x + e + p̂ (row 2: standard state and output equations); it starts at the measured
+    y(k), and the MVs' staircase starts at the move applied."""
+    sim = cstr_loop({"row": 2, "umax_Tc": 302.0, "umin_Tc": 298.5})
+    ctrl = sim.controller
+    sim.set_signal("setpoint:c", Signal("step", offset=at(sim, "c", 0.9), amplitude=-0.03,
+                                        start=2))
+    sim.advance(5000)
+    p = ctrl.predicted()
+    assert p is not None and p.sample == ctrl._k
+    mem, law = ctrl.mem, ctrl._law
+    m = law.model
+    Ts = ctrl.params["Ts"]
+    U = ctrl._last[1].reshape(law.Nc, -1)
+    x = mem.x.copy()  # x̂(k), the estimate the sample used
+    t_c, y_c = p.series["c"]
+    assert t_c[0] == pytest.approx(p.t0) and y_c[0] == pytest.approx(mem.y1[0], abs=1e-12)
+    for j in range(1, law.Np + 1):
+        x = m.A @ x + m.B @ U[min(j - 1, law.Nc - 1)] + m.c + mem.d
+        y = m.C @ x + m.e + mem.p
+        assert t_c[j] == pytest.approx(p.t0 + j * Ts)
+        assert y_c[j] == pytest.approx(y[0], rel=1e-10, abs=1e-12)
+        assert p.series["h"][1][j] == pytest.approx(y[1], rel=1e-10, abs=1e-12)
+    t_tc, u_tc = p.series["Tc"]
+    assert t_tc[:4] == pytest.approx([p.t0, p.t0 + Ts, p.t0 + Ts, p.t0 + 2 * Ts])
+    assert u_tc[0] == u_tc[1] == pytest.approx(at(sim, "Tc", sim.t))  # the move applied
+    assert max(u_tc) <= 302.0 + 1e-9  # the bounded moves, not the unconstrained law's

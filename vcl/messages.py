@@ -100,6 +100,21 @@ class Welcome(_Out):
     forked: bool = False  # a private session forked from the lecture
 
 
+class PredictedSeries(BaseModel):
+    """One variable's predicted polyline: times (simulated s) and values (its units)."""
+
+    t: list[float]
+    y: list[float]
+
+
+class Prediction(BaseModel):
+    """What a predictive controller's latest sample predicts (`vcl.controller.Prediction`)."""
+
+    t0: float
+    sample: int
+    series: dict[str, PredictedSeries]
+
+
 class Frame(_Out):
     """Rows recorded in one tick. Built with ``model_construct`` on the hot path (20 a second
     per session, from the engine's own arrays), validated by the tests' client."""
@@ -110,6 +125,9 @@ class Frame(_Out):
     t: float
     running: bool
     epoch: int
+    #: The latest sample's prediction, in the first frame after it (a controller that
+    #: `predicts`, in Auto); null in the others.
+    prediction: Prediction | None = None
 
 
 class History(_Out):

@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from vcl import Controller, Parameter, Signals, Variable, register_controller
+from vcl.controller import Prediction
 
 from .core import ESTIMATORS, FORMS, METHODS, VARIANTS, Law, Memory, Variant, Weights, fast_step
 from .plant_model import plant_model
@@ -84,6 +85,11 @@ closed-form law. When a bound is active the notes say which one and at which mov
 output bound that holds: from which step of the horizon); a QP that
 cannot be solved is said in plain words and the last feasible move is held.
 
+### What it thinks
+
+The Simulation chart overlays the latest sample's predicted CVs and moves over the horizon,
+dashed (*Show predictions*), and records the estimated disturbances d̂ and p̂ beside the plant.
+
 ### Taking over
 
 The first sample after the loop is closed holds the MVs it takes over from and records one
@@ -139,6 +145,7 @@ class MPC(Controller):
     doc = DOC
     sampled = True
     decentralised = False
+    predicts = True
     parameters = (
         Parameter("row", "row", "", 1, 1, 48, "Row of Table 4-1 (sets the four choices below)",
                   live=False, kind="int", choices=ROW_NAMES),
@@ -446,7 +453,7 @@ class MPC(Controller):
                 self._notes = [f"t = {sig.t:.4g} (sample {self._k}): the QP could not be "
                                f"solved ({sol.status}); the last feasible move is held."]
             u = U[:len(self.mv_idx)]
-        self._last = (v, U, u)
+        self._last = (v, U, u, sig.t, F, law)
         self._m = F.N @ v + F.Nu @ u
         return u
 
@@ -467,10 +474,33 @@ class MPC(Controller):
         """Predicted CVs y(k+1..k+Np) of the latest sample, (Np, CVs)."""
         if self._last is None:
             return None
-        v, U, u = self._last
-        th = self._fast.T @ v
-        U = self._law.K @ th if U is None else U
-        return (self._law.Phi @ U + self._law.Gy @ th).reshape(self._law.Np, -1)
+        v, U, _, _, F, law = self._last  # one tuple: a sample in a worker replaces it whole
+        th = F.T @ v
+        U = law.K @ th if U is None else U
+        return (law.Phi @ U + law.Gy @ th).reshape(law.Np, -1)
+
+    def predicted(self) -> Prediction | None:
+        """The latest sample's predicted CVs, from the measured y(k) at its time on, and its
+        moves, held from one sample to the next up to the horizon (`Controller.predicted`)."""
+        last = self._last
+        if last is None:
+            return None
+        v, U, _, t0, F, law = last
+        th = F.T @ v
+        U = law.K @ th if U is None else U
+        nu, Np, Nc = len(self.mv_idx), law.Np, law.Nc
+        ts = float(self.sample_time(self.params))
+        Y = (law.Phi @ U + law.Gy @ th).reshape(Np, -1)
+        y0 = v[F.nm:F.nm + Y.shape[1]]  # y(k) as the sample measured it
+        t_cv = [t0 + j * ts for j in range(Np + 1)]
+        series = {cv: (t_cv, [float(y0[i]), *Y[:, i].tolist()])
+                  for i, cv in enumerate(self.structure.cvs)}
+        moves = U.reshape(Nc, nu)
+        t_mv = [t0 + (j + h) * ts for j in range(Np) for h in (0, 1)]
+        for i, mv in enumerate(self.structure.mvs):
+            series[mv] = (t_mv, [float(moves[min(j, Nc - 1), i]) for j in range(Np)
+                                 for _ in (0, 1)])
+        return Prediction(float(t0), self._k, series)
 
     @property
     def estimates(self) -> tuple[np.ndarray, np.ndarray] | None:

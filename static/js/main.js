@@ -15,6 +15,7 @@ import { byName, loopColumns } from "./util.js";
 import { applyLab, lockSetpointHandles, showCheckSpecs, showChecks } from "./lab.js";
 import { initLecture } from "./lecture.js";
 import { initPresentation } from "./present.js";
+import { PredictionOverlay } from "./prediction.js";
 
 const status = new Status();
 const link = connect({ onStatus: (s) => status.connection(s), onReplaced: showReplaced });
@@ -54,6 +55,7 @@ app.animation = new Animation(document.getElementById("animation-root"), (pv, v)
   (target, values) => app.send({ type: "set_params", target, values }));
 app.controls = new Controls(app);
 app.sim = new SimulationTab(app);
+app.prediction = new PredictionOverlay(app);
 initLecture(app);
 initPresentation(app);
 const shownDocs = {};
@@ -98,6 +100,7 @@ function applyState(state) {
     app.chart.configure(plant, state);
   }
   app.animation.setState(state);
+  app.prediction.update(state);
   lockSetpointHandles(state);
   const closed = state.mode === "auto";
   status.loop(closed);
@@ -146,6 +149,7 @@ on("state", (msg) => applyState(msg));
 on("frame", (msg) => {
   if (msg.epoch !== undefined && app.epoch !== null && msg.epoch !== app.epoch) return; // before Clear
   app.chart.append(msg.columns, msg.rows);
+  app.prediction.frame(msg);
   const last = msg.rows[msg.rows.length - 1];
   if (last) {
     const values = Object.fromEntries(msg.columns.map((c, j) => [c, last[j]]));

@@ -132,6 +132,8 @@ class Session:
         self.restored_notice: msgs.Notice | None = None
         #: A run file played back (`vcl.recording.Player`; the pacer makes its changes).
         self.player: Player | None = None
+        #: (controller, sample, epoch) of the prediction the page was last sent.
+        self._sent_prediction: tuple[int, int, int] | None = None
         self.closed = False
 
     # ------------------------------------------------------------------ connection
@@ -331,12 +333,29 @@ class Session:
         # Unvalidated on the hot path: the fields come from the engine (the tests' client
         # validates every frame it receives).
         msg = msgs.Frame.model_construct(columns=self.sim.history.columns, rows=rows,
-                                         t=self.sim.t, running=self.running, epoch=self.epoch)
+                                         t=self.sim.t, running=self.running, epoch=self.epoch,
+                                         prediction=self._new_prediction())
         text = dumps(msg)  # once, for the page and every follower of a broadcast
         if self._send is not None and self._queued() <= MAX_QUEUED_FRAMES:
             self._send(text, True)
         for lecture in audiences:
             lecture.relay(None, text, True)
+
+    def _new_prediction(self) -> dict[str, Any] | None:
+        """The controller's latest prediction when the page has not had it yet (a few dozen
+        numbers once a sample), else None."""
+        ctrl = self.sim.controller
+        if not ctrl.predicts or self.sim.mode != "auto":
+            return None
+        p = ctrl.predicted()
+        if p is None:
+            return None
+        key = (id(ctrl), p.sample, self.epoch)
+        if key == self._sent_prediction:
+            return None
+        self._sent_prediction = key
+        return {"t0": p.t0, "sample": p.sample,
+                "series": {name: {"t": t, "y": y} for name, (t, y) in p.series.items()}}
 
     # ------------------------------------------------------------------ inbound messages
     async def handle(self, msg: Any) -> None:
