@@ -172,3 +172,47 @@ def test_the_analysis_tab_shows_the_error_dynamics_and_warns_of_a_bad_gain(lab_p
     # the x2 axis keeps its own gains
     assert "Stable" in page.locator("#analysis-design-1-verdict").inner_text()
     assert not [e for e in rec.errors if "favicon" not in e], rec.errors
+
+
+CHARTED_JS = "() => (document.getElementById('chart').data || []).map(t => t.meta)"
+
+
+def test_charted_variables_thin_the_chart_not_the_record(lab_page):
+    """20 robots: the chart starts with robots 1-3's numbered variables; typed numbers and the
+    family boxes choose others; a bad entry is refused in words; the record keeps every robot."""
+    page, rec = lab_page
+    page.get_by_role("combobox", name="Plant", exact=True).select_option("swarm")
+    page.wait_for_function("() => window.VCL.app.state.plant === 'swarm'")
+    n = page.locator("#p-plant-N")  # the PID's filter N has the same label
+    n.fill("20")
+    n.press("Enter")
+    page.wait_for_function("() => window.VCL.app.state.plant_params.N === 20"
+                           " && !window.VCL.app.state.preparing", timeout=120000)
+    numbers = page.get_by_role("textbox", name="Numbers charted", exact=True)
+    wait_until(lambda: numbers.input_value() == "1-3", what="the default choice 1-3")
+    button(page, "Run").click()
+    page.wait_for_function("() => (window.VCL.app.animation.values.t ?? 0) > 0.3", timeout=60000)
+
+    def charted_numbers():
+        metas = page.evaluate(CHARTED_JS)
+        return {int(m.rsplit("_", 1)[1]) for m in metas if m and m.rsplit("_", 1)[-1].isdigit()}
+
+    wait_until(lambda: charted_numbers() == {1, 2, 3}, what="robots 1-3 charted")
+    numbers.fill("5, 7-8")
+    numbers.press("Enter")
+    wait_until(lambda: charted_numbers() == {5, 7, 8}, what="robots 5, 7, 8 charted")
+    page.get_by_role("checkbox", name="x3_i", exact=True).uncheck()
+    wait_until(lambda: not any((m or "").startswith("x3_") for m in page.evaluate(CHARTED_JS))
+               and any((m or "").startswith("x1_") for m in page.evaluate(CHARTED_JS)),
+               what="headings left out")
+    numbers.fill("0-3")
+    numbers.press("Enter")
+    alert = page.locator("#charted-error")
+    wait_until(lambda: "the numbers run from 1 to 20" in alert.inner_text(), what="the refusal")
+    assert numbers.get_attribute("aria-invalid") == "true"
+    assert charted_numbers() == {5, 7, 8}  # the last good choice stays
+    # Everything is still recorded: the chart's own buffer holds robot 20's pose.
+    cols = page.evaluate("() => window.VCL.app.chart.columns")
+    assert {"x1_20", "x2_20", "x3_20"} <= set(cols)
+    button(page, "Stop").click()
+    assert not [e for e in rec.errors if "favicon" not in e], rec.errors
