@@ -135,6 +135,8 @@ export class Chart {
     this.lastT = 0;
     this.revision = 0;
     this.stats = { last: 0, points: 0 }; // the last redraw: ms, points handed to plotly
+    this.prediction = null; // a predictive controller's latest prediction (frame.prediction)
+    this.predictionShown = true;
     this.onDraw = null; // called after each redraw (the y-limit boxes show the ranges)
     this.timer = setInterval(() => this.dirty && this.draw(), REDRAW_MS);
   }
@@ -235,6 +237,49 @@ export class Chart {
     this.dirty = true;
   }
 
+  /** The prediction to overlay (null: none). */
+  setPrediction(p) {
+    if (p === this.prediction) return;
+    this.prediction = p;
+    this.dirty = true;
+  }
+
+  setPredictionShown(on) {
+    this.predictionShown = !!on;
+    this.dirty = true;
+  }
+
+  /**
+   * The overlay's traces: each predicted variable dashed in its own colour on its pane (a
+   * paired CV on the PV pane, an MV on the MV pane), from the sample's time to the horizon.
+   */
+  predictionTraces(extremes, x1) {
+    const p = this.prediction;
+    if (!p || !this.predictionShown || this.view || !this.plant) return [];
+    const vars = variables(this.plant);
+    const pvs = new Set(loopColumns(this.state?.pairing).map((l) => l.pv));
+    const mvs = new Set((this.plant.inputs ?? []).map((v) => v.name));
+    const out = [];
+    for (const [name, s] of Object.entries(p.series ?? {})) {
+      const v = vars[name];
+      const pane = mvs.has(name) ? "mv" : pvs.has(name) ? "pv" : "other";
+      const label = `${v?.label ?? name} predicted`;
+      for (let i = 0; i < s.t.length; i++) {
+        const y = s.y[i];
+        if (s.t[i] > x1 || y === null || !Number.isFinite(y)) continue;
+        const e = (extremes[pane] ??= [Infinity, -Infinity]);
+        e[0] = Math.min(e[0], y);
+        e[1] = Math.max(e[1], y);
+      }
+      out.push({
+        type: "scatter", mode: "lines", x: s.t, y: s.y, name: label, xaxis: "x", yaxis: AXIS_OF[pane],
+        line: { color: v?.color ?? "#888", width: 1.8, dash: "longdash" }, opacity: 0.85, meta: `prediction:${name}`,
+        hovertemplate: `%{y:.4g} ${v?.unit ?? ""}<extra>${label}</extra>`,
+      });
+    }
+    return out;
+  }
+
   /** Typed y limits of a pane (min or max null: that end is automatic). */
   setLimits(pane, min, max) {
     if (min === null && max === null) delete this.limits[pane];
@@ -324,6 +369,7 @@ export class Chart {
         hovertemplate: `%{y:.4g} ${s.unit}<extra>${s.label}</extra>`,
       });
     }
+    out.push(...this.predictionTraces(extremes, x1));
     this.auto = Object.fromEntries(Object.entries(extremes).map(([k, [lo, hi]]) => [k, padRange(lo, hi)]));
     return out;
   }
