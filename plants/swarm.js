@@ -4,11 +4,16 @@
 // where it is dropped (the plant's malfunction "carried to (fx, fy)"); the form above the arena
 // does the same from the keyboard, and starts the other malfunctions. "Draw path", then a
 // closed stroke on the arena, gives the flocking law a drawn path (its 13 waypoints, also in
-// the Controller tab's form). Styled inline (no page CSS needed) with
+// the Controller tab's form). Below it, the distances of robots 1-3's pairs (or 1-5's, or the
+// closest pair) over the last 10 s with the flocking law's r and R lines, as the seed's
+// Figures 5-6 to 5-8 draw them. Styled inline (no page CSS needed) with
 // thick strokes and large text for a projector. Loaded by static/js/animation.js.
 
 const TAU = 2 * Math.PI;
 const TRAILS = [["0", "no trails"], ["2", "2 s trails"], ["5", "5 s trails"], ["15", "15 s trails"]];
+const DISTANCES = [["3", "pairs of robots 1-3"], ["5", "pairs of robots 1-5"], ["0", "closest pair"], ["-1", "none"]];
+const DIST_SECONDS = 10;
+const PALETTE = ["#1f77b4", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f", "#ff7f0e", "#1d2633"];
 
 export default function create(root, ctx) {
   const { svg, fmt, variables: vars } = ctx;
@@ -134,6 +139,77 @@ export default function create(root, ctx) {
     span.append(b, v);
     readout.append(span);
     fields[key] = v;
+  }
+
+  // -- pair distances over the last seconds, with the r and R lines (Figures 5-6 to 5-8) -----
+  const distBar = document.createElement("div");
+  distBar.style.cssText = "display:flex;flex-wrap:wrap;gap:8px 12px;align-items:center;font-size:15px;";
+  wrap.append(distBar);
+  const distLabel = document.createElement("label");
+  const distSel = document.createElement("select");
+  for (const [v, text] of DISTANCES) distSel.append(new Option(text, v, v === "3", v === "3"));
+  distLabel.append("Distances ", distSel);
+  distBar.append(distLabel);
+  const DW = 640, DH = 170, dl = 46, dr = 58, dt = 10, db = 26; // plot box and its margins
+  const dist = svg("svg", {
+    class: "swarm-distances", role: "img", "aria-label": "Pair distances", viewBox: `0 0 ${DW} ${DH}`,
+    preserveAspectRatio: "xMidYMid meet",
+    style: "width:100%;height:auto;display:block;max-height:24vh;background:#fff;border:1px solid #c9d2de;border-radius:6px;",
+  });
+  wrap.append(dist);
+  const gDist = svg("g", {});
+  dist.append(gDist);
+  const distRows = []; // [t, d per pair...], a row every 50 ms of simulated time
+  let distKey = "";
+  distSel.addEventListener("change", () => { distRows.length = 0; redraw(); });
+
+  /** The pairs charted: among robots 1..m, or the closest pair ("0"). */
+  function distPairs() {
+    const m = Math.min(Number(distSel.value), n);
+    if (m < 0) return null;
+    if (m < 2) return [["closest", "d_min", null]];
+    const out = [];
+    for (let a = 1; a <= m; a++) for (let b = a + 1; b <= m; b++) out.push([`d${a}${b > 9 || a > 9 ? "-" : ""}${b}`, a, b]);
+    return out;
+  }
+
+  /** `lines`: [name, distance] drawn across the plot (the flocking law's r and R). */
+  function drawDistances(values, t, lines) {
+    const pairs = distPairs();
+    dist.style.display = pairs ? "block" : "none";
+    if (!pairs) return;
+    const key = JSON.stringify([n, distSel.value]);
+    if (key !== distKey || (distRows.length && t < distRows[distRows.length - 1][0])) { distRows.length = 0; distKey = key; }
+    const d = pairs.map(([, a, b]) => (b === null ? values.d_min
+      : Math.hypot(values[`x1_${a}`] - values[`x1_${b}`], values[`x2_${a}`] - values[`x2_${b}`])));
+    if (!distRows.length || t - distRows[distRows.length - 1][0] >= 0.05) distRows.push([t, ...d]);
+    while (distRows.length && distRows[0][0] < t - DIST_SECONDS) distRows.shift();
+    const t0 = Math.max(0, t - DIST_SECONDS), t1 = Math.max(t0 + DIST_SECONDS, t);
+    let top = 1.25 * Math.max(...lines.map(([, v]) => v || 0), 1e-3);
+    for (const row of distRows) for (let k = 1; k < row.length; k++) if (Number.isFinite(row[k])) top = Math.max(top, 1.05 * row[k]);
+    const px = (tt) => dl + ((tt - t0) / (t1 - t0)) * (DW - dl - dr);
+    const py = (v) => dt + (1 - v / top) * (DH - dt - db);
+    const kids = [svg("rect", { x: dl, y: dt, width: DW - dl - dr, height: DH - dt - db, fill: "none", stroke: "#8795a8" }),
+      svg("text", { x: dl - 6, y: py(0) + 5, "text-anchor": "end", "font-size": 13, fill: "#5b6778", text: "0" }),
+      svg("text", { x: dl - 6, y: py(top) + 12, "text-anchor": "end", "font-size": 13, fill: "#5b6778", text: fmt(top) }),
+      svg("text", { x: DW - dr, y: DH - 6, "text-anchor": "end", "font-size": 13, fill: "#5b6778", text: `t = ${fmt(t)} s` }),
+      svg("text", { x: dl, y: DH - 6, "font-size": 13, fill: "#5b6778", text: `${fmt(t0)} s · distance (m)` })];
+    for (const [[name, v], k] of lines.map((l, k) => [l, k])) {
+      const [color, dash] = k ? ["#e08a00", "7 5"] : ["#d62728", "none"];
+      if (!(v > 0) || v > top) continue;
+      kids.push(svg("line", { class: `line-${name}`, "data-value": v, x1: dl, x2: DW - dr, y1: py(v), y2: py(v), stroke: color, "stroke-width": 2, "stroke-dasharray": dash }));
+      kids.push(svg("text", { x: DW - dr + 4, y: py(v) + 5, "font-size": 14, "font-weight": 700, fill: color, text: `${name} ${fmt(v)}` }));
+    }
+    pairs.forEach(([name], k) => {
+      const color = PALETTE[k % PALETTE.length];
+      const pts = distRows.filter((row) => Number.isFinite(row[k + 1])).map((row) => `${px(row[0]).toFixed(1)},${py(row[k + 1]).toFixed(1)}`);
+      kids.push(svg("polyline", { class: "pair-distance", "data-pair": name, "data-d": d[k], points: pts.join(" "), fill: "none", stroke: color, "stroke-width": 2.5 }));
+      kids.push(svg("text", { x: dl + 6 + 56 * k, y: dt + 16, "font-size": 14, "font-weight": 700, fill: color, text: name }));
+    });
+    gDist.replaceChildren(...kids);
+    const now = pairs.map(([name], k) => `${name} ${Number.isFinite(d[k]) ? fmt(d[k]) + " m" : "–"}`).join(", ");
+    const marks = lines.map(([name, v]) => `${name} = ${fmt(v)} m`).join(", ");
+    dist.setAttribute("aria-label", `Pair distances over the last ${DIST_SECONDS} s: ${now}; ${marks}`);
   }
 
   // setAttribute only when a value changes: a frame of 100 robots then touches what moved.
@@ -470,6 +546,7 @@ export default function create(root, ctx) {
     fields.sat.style.color = p.limits && values.n_sat > 0 ? "#c01d1e" : "";
     fields.fault.textContent = faultOn ? `robot ${fault} (until ${fmt(p.fault_start + p.fault_for)} s)` : "none";
     el.setAttribute("aria-label", `Swarm arena: ${n} robots; closest pair ${fields.dmin.textContent}; ${fields.ncol.textContent} collisions`);
+    drawDistances(values, t, c ? [["r", c.r], ["R", c.R]] : [["d_col", p.d_col]]);
   }
 
   return {

@@ -53,6 +53,12 @@ $(\bar x_1, \bar x_2)$ and the spread (RMS distance from the centroid), the larg
 turn rate commanded ($|v_1|_{max}$, $|v_2|_{max}$), $n_{sat}$ and $n_{hit}$. The centroid is
 also an output (a controller may be given set points for it).
 
+**Arena.** Below the arena, **Distances** plots the distances between robots 1-3 (Figures
+5-6 to 5-8 of the seed; or robots 1-5, or the closest pair $d_{min}$) over the last 10 s of
+simulated time, with the flocking law's $r$ and $R$ (else $d_{col}$) drawn across. With many
+robots, **Charted variables** on the Simulation tab chooses whose variables the chart draws
+(robots 1-3 from 11 robots up); all of them stay recorded.
+
 **Record.** The poses of every robot and the inputs of the first ten are recorded by default;
 **record** can keep only the first ten robots (a long run of 100 robots; the arena then draws
 those ten) or everything.

@@ -216,3 +216,41 @@ def test_charted_variables_thin_the_chart_not_the_record(lab_page):
     assert {"x1_20", "x2_20", "x3_20"} <= set(cols)
     button(page, "Stop").click()
     assert not [e for e in rec.errors if "favicon" not in e], rec.errors
+
+
+def test_the_pair_distance_plot_with_the_r_and_R_lines(lab_page):
+    """Figures 5-6 to 5-8 in the arena: the distances of robots 1-3's pairs (recomputed here
+    from the poses the page holds), the r and R lines at the law's live values, and the
+    closest pair (the plant's d_min) on request."""
+    page, rec = lab_page
+    _swarm_under_flocking(page)
+    button(page, "Auto").click()
+    button(page, "Run").click()
+    page.wait_for_function("() => (window.VCL.app.animation.values.t ?? 0) > 1", timeout=120000)
+    button(page, "Stop").click()
+    page.wait_for_function("() => !window.VCL.app.state.running")
+    read = ("() => [Object.assign({}, window.VCL.app.animation.values),"
+            " [...document.querySelectorAll('svg.swarm-distances .pair-distance')]"
+            ".map(p => [p.dataset.pair, +p.dataset.d, p.getAttribute('points').split(' ').length]),"
+            " [...document.querySelectorAll('svg.swarm-distances line')]"
+            ".map(l => [l.getAttribute('class'), +l.dataset.value])]")
+    values, pairs, lines = page.evaluate(read)
+    assert [p[0] for p in pairs] == ["d12", "d13", "d23"]
+    for name, d, points in pairs:
+        a, b = int(name[1]), int(name[2])
+        want = np.hypot(values[f"x1_{a}"] - values[f"x1_{b}"],
+                        values[f"x2_{a}"] - values[f"x2_{b}"])
+        assert d == pytest.approx(want, rel=1e-9)
+        assert points > 10  # a second of history at a point per 50 ms
+    assert dict(lines) == {"line-r": 0.3, "line-R": 0.5}
+    big_r = page.get_by_role("spinbutton", name="R", exact=True)
+    big_r.fill("0.6")
+    big_r.press("Enter")
+    wait_until(lambda: dict(page.evaluate(read)[2]).get("line-R") == 0.6, what="R moved to 0.6")
+    page.get_by_role("combobox", name="Distances", exact=True).select_option(label="closest pair")
+    values, pairs, _ = page.evaluate(read)
+    assert [p[0] for p in pairs] == ["closest"]
+    assert pairs[0][1] == pytest.approx(values["d_min"], rel=1e-12)
+    label = page.locator("svg.swarm-distances").get_attribute("aria-label")
+    assert "r = 0.3 m, R = 0.6 m" in label
+    assert not [e for e in rec.errors if "favicon" not in e], rec.errors
