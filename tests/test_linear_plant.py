@@ -194,3 +194,39 @@ def test_a_plugin_folder_serves_its_toml_plants_and_reports_a_broken_one(tmp_pat
     assert "dc_motor" in reg.plants  # the built-ins are untouched
     [problem] = [p for p in reg.problems if p.origin.endswith("broken.toml")]
     assert "broken.toml:3" in problem.message and "A" in problem.message
+
+
+def test_the_cstr_presets_absolute_units_are_those_its_matrices_have_against_the_reactor():
+    """The reactor drawing of preset 2 shows offset + scale * deviation. The scales are the
+    units in which the seed's matrices agree with the ZOH at 1 min of the nonlinear reactor
+    (plants/cstr.py) at its published point: the level in 0.1 m (A's level column), the outlet
+    flow in 0.001 m³/min (F's effect on the level, with that level unit), the disturbance an
+    inlet flow in the same unit (its effect on the level is -F's); c, T and Tc as they are.
+    The offsets are the published steady state, which the reactor's equations give to 3-4
+    digits."""
+    from vcl.analysis.linearise import linearise
+
+    reactor = REG.plant("cstr")()
+    sys, _ = linearise(reactor, reactor.x0(), reactor.u0(), np.zeros(1))
+    zoh = control.c2d(control.ss(sys.A, sys.B[:, :2], sys.C, 0), 1.0, "zoh")
+    Az, Bz = np.asarray(zoh.A), np.asarray(zoh.B)
+    spec = PRESETS[2]
+    absolute = {n: (a, o, k) for n, a, o, k in spec.absolute}
+    h_unit = spec.A[1, 2] / Az[1, 2]  # metres per seed unit of level
+    assert absolute["h"][2] == pytest.approx(h_unit, rel=0.01)
+    f_unit = spec.B[2, 1] * h_unit / Bz[2, 1]  # m³/min per seed unit of flow
+    assert absolute["F"][2] == pytest.approx(f_unit, rel=0.01)
+    assert spec.Bd[2, 0] == -spec.B[2, 1]  # on the level, d is an inlet flow in F's unit
+    assert absolute["d"] == ("dF0", 0.0, absolute["F"][2])
+    for name in ("c", "T", "Tc"):
+        assert absolute[name][2] == 1.0
+    x, u = reactor.x0(), reactor.u0()
+    assert absolute["c"][1] == pytest.approx(x[0], abs=5e-4)
+    assert absolute["T"][1] == pytest.approx(x[1], abs=5e-3)
+    assert absolute["h"][1] == pytest.approx(x[2], abs=1e-9)
+    assert (absolute["Tc"][1], absolute["F"][1]) == tuple(u)
+    # The outputs are drawn as the states they measure (C = I).
+    assert [absolute[f"y{v}"][0] for v in "cTh"] == ["c", "T", "h"]
+    info = REG.plant("linear").info(REG.plant("linear")({"preset": 2}))
+    assert {a["name"] for a in info["absolute"]} == set(absolute)
+    assert REG.plant("linear").info(REG.plant("linear")({"preset": 5}))["absolute"] is None

@@ -7,13 +7,14 @@ exactly at its sample instants (`update`), no RK; ``Ts = 0`` is continuous, inte
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import ClassVar
 
 import control
 import numpy as np
 
 from vcl import Parameter, Plant, Variable, register_plant
-from vcl.registry import register_file_loader
+from vcl.registry import read_asset, register_file_loader
 
 from .spec import PRESETS, LinearSpec
 
@@ -45,7 +46,10 @@ estimate them or be offset-free without them.
 | 5 | Rawlings plant C (4-106)-(4-108) | 6 | 1 |
 | 6 | large distillation, 8 states | 7 | 1 |
 
-In presets 3 and 7 the MPC's model differs from the plant, as in the seed. **gain** multiplies
+Preset 2 is drawn as the reactor in absolute units (the published operating point plus the
+deviations, the level in 0.1 m and the flows in 0.001 m³/min, as the seed's matrices have
+them); the others as gauges. In presets 3 and 7 the MPC's model differs from the plant, as in
+the seed. **gain** multiplies
 the plant's $B$ while a discrete plant's MPC model keeps the nominal one: 1.2 is the 20 %
 input-gain mismatch of the replication (`vcl replicate mpc`).
 
@@ -82,6 +86,18 @@ class Linear(Plant):
     measurable_state = True  # the seed's "no estimator" rows measure the state
     spec: ClassVar[LinearSpec | None] = None
     time_scale = 60.0
+    # The CSTR preset's reactor in absolute units (`LinearSpec.absolute`); the generic
+    # gauges for every other model (plants/linear/animation.js).
+    animation = read_asset(str(Path(__file__).with_name("animation.py")), ".js")
+
+    @classmethod
+    def info(cls, instance: Plant | None = None) -> dict[str, object]:
+        """The declaration, with the drawing's absolute units of a model in deviations."""
+        out = super().info(instance)
+        plant = instance if instance is not None else cls()
+        out["absolute"] = [{"name": n, "as": a, "offset": o, "scale": k}
+                           for n, a, o, k in plant.current().absolute] or None
+        return out
 
     def current(self) -> LinearSpec:
         if type(self).spec is not None:

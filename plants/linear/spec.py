@@ -46,6 +46,10 @@ class LinearSpec:
     source: str = ""
     time_unit: str = "s"
     notes: tuple[str, ...] = field(default_factory=tuple)
+    #: A model in deviation variables that a drawing shows in absolute units: per variable
+    #: (state, input, output or disturbance) ``(name, drawn as, offset, scale)``, the absolute
+    #: value being ``offset + scale * value`` (the CSTR preset's reactor). Empty: none.
+    absolute: tuple[tuple[str, str, float, float], ...] = ()
 
     def __post_init__(self) -> None:
         A = np.atleast_2d(np.asarray(self.A, dtype=float))
@@ -93,6 +97,22 @@ def _s(name, label, unit="", lo=-1.0, hi=1.0, description=""):
 
 _PHI = math.exp(-5 / 75)
 
+#: The published operating point of the reactor (Pannocchia and Rawlings 2003) that preset 2's
+#: deviations are taken around, and the units of the seed's matrices there: c, T and Tc as
+#: they are (the concentration-temperature block and Tc's effect on T agree with the ZOH of
+#: `plants/cstr.py` within 15 % and 1 %), the level in 0.1 m (the level's column of A is a tenth
+#: of the reactor's per metre) and the flows in 0.001 m³/min, hundredths of the nominal
+#: 0.1 m³/min (with that level unit, F's effect on the level; the disturbance (4-101) is the
+#: inlet flow in the same unit: its effect on the level is -F's). tests/test_linear_plant.py
+#: checks these scales against the ZOH of the nonlinear reactor.
+CSTR_POINT = {"c": 0.878, "T": 324.5, "h": 0.659, "Tc": 300.0, "F": 0.1, "F0": 0.1}
+CSTR_SCALE = {"c": 1.0, "T": 1.0, "h": 0.1, "Tc": 1.0, "F": 1e-3, "F0": 1e-3}
+CSTR_ABSOLUTE = (
+    *((v, v, CSTR_POINT[v], CSTR_SCALE[v]) for v in ("c", "T", "h", "Tc", "F")),
+    *((f"y{v}", v, CSTR_POINT[v], CSTR_SCALE[v]) for v in ("c", "T", "h")),
+    ("d", "dF0", 0.0, CSTR_SCALE["F0"]),
+)
+
 #: The models of the seed's MPCLoadPlant.m (B.2.3), by its case number.
 PRESETS: dict[int, LinearSpec] = {
     1: LinearSpec(
@@ -119,7 +139,8 @@ PRESETS: dict[int, LinearSpec] = {
                  _s("yT", "y_T", "", -5, 5, "Measured temperature"),
                  _s("yh", "y_h", "", -0.3, 0.3, "Measured level")),
         source="Pannocchia and Rawlings (2003), (4-97)-(4-101); B.2.3 case 2",
-        notes=("The disturbance d = 1 is the step (4-101) of Figure 4-2.",)),
+        notes=("The disturbance d = 1 is the step (4-101) of Figure 4-2.",),
+        absolute=CSTR_ABSOLUTE),
     3: LinearSpec(
         A=_PHI * np.eye(2), B=_PHI * np.array([[0.878, -0.88], [1.1, -1.096]]), C=np.eye(2),
         Bm=_PHI * np.array([[0.878, -0.864], [1.082, -1.096]]), Bd=np.ones(2), Ts=1.0,

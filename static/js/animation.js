@@ -8,7 +8,11 @@
 //   ctx.plant, ctx.variables (name -> declaration), ctx.svg(tag, attrs), ctx.fmt(number),
 //   ctx.loops(state) -> [{mv, pv, r, e}], ctx.bindSetpoint(element, options) (see below),
 //   ctx.setParams(target, values): change parameters of the "plant" or the "controller" as the
-//   forms do (a swarm's dragged robot or a malfunction started from the arena).
+//   forms do (a swarm's dragged robot or a malfunction started from the arena),
+//   ctx.gauges(root): the generic bar gauges, for a module that draws only some models (the
+//   linear plant draws its CSTR preset as the reactor, every other model as gauges).
+// A module is created again when the plant's variables change (a structural parameter: the
+// linear plant's preset, a cascade's number of tanks), with a ctx of the new declaration.
 
 import { fmt, loopColumns, throttle, variables } from "./util.js";
 import { createGauges } from "./gauges.js";
@@ -116,12 +120,16 @@ export class Animation {
       loops: (state) => loopColumns(state?.pairing),
       bindSetpoint: makeBinder(this.onSetpoint),
       setParams: (target, values) => this.onParams(target, values),
+      gauges: (root) => createGauges(root, this.context(plant)),
     };
   }
 
   /** Show `plant` (loading its animation once per plant). */
   async setPlant(plant) {
-    if (this.plantName === plant.name) return this.loading;
+    const key = JSON.stringify([plant.name, ...["states", "inputs", "outputs", "disturbances"]
+      .map((g) => (plant[g] ?? []).map((v) => v.name)), plant.absolute ?? null]);
+    if (this.plantKey === key) return this.loading;
+    this.plantKey = key;
     this.plantName = plant.name;
     this.instance?.destroy?.();
     this.instance = null;
@@ -137,7 +145,7 @@ export class Animation {
           console.warn("animation of", plant.name, "failed to load; using bar gauges", err);
         }
       }
-      if (this.plantName !== plant.name) return;
+      if (this.plantKey !== key) return;
       try {
         this.instance = create(this.root, this.context(plant));
       } catch (err) {
