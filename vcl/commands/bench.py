@@ -54,6 +54,16 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="seconds each abuse scenario is measured (default 10)")
     m.add_argument("--abuse-scenarios", metavar="NAME,...", default=None,
                    help="only these of flood, slow_reader, churn, fast (default: all)")
+    m.add_argument("--lecture", action="store_true",
+                   help="one broadcast followed by a class beside other sessions: frame "
+                   "rates, the followers' delay behind the instructor, the others' real-time "
+                   "factor (docs/user-guide.md)")
+    m.add_argument("--lecture-followers", type=_positive(int), default=300, metavar="N",
+                   help="followers of the lecture (default 300)")
+    m.add_argument("--lecture-others", type=int, default=50, metavar="N",
+                   help="other sessions running meanwhile (default 50)")
+    m.add_argument("--lecture-seconds", type=_positive(float), default=10.0, metavar="S",
+                   help="seconds measured (default 10)")
     m.add_argument("--redraw", action="store_true",
                    help="the live chart's redraw time with a full 20 000-row buffer, in "
                    "headless Chromium (needs playwright: pip install 'vcl[test]')")
@@ -111,6 +121,14 @@ def run(args: argparse.Namespace) -> int:
         return _mpc(args, progress)
     if args.redraw:
         return _redraw(args, progress)
+    if args.lecture:
+        from ..bench_lecture import format_lecture, lecture_bench
+
+        res = lecture_bench(args.lecture_followers, max(args.lecture_others, 0),
+                            args.lecture_seconds, progress=progress)
+        out = {"lecture": res.as_dict(), "machine": machine()}
+        print(json.dumps(out, indent=2) if args.json else format_lecture(res))
+        return 0
     if args.soak or args.abuse:
         return _modes(args, cfg, progress)
     rep = run_all(cfg, server=not args.no_server, progress=progress)
