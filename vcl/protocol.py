@@ -91,6 +91,14 @@ class SetMode(_Msg):
     mode: Literal["manual", "auto"]
 
 
+class SetName(_Msg):
+    """The student's name, typed in the page (the free lab's field): the export carries it.
+    Empty: anonymous again."""
+
+    type: Literal["set_name"]
+    name: str = Field(max_length=64)
+
+
 class SetTracking(_Msg):
     """Whether the set point tracks the PV in Manual (closing the loop starts at e = 0)."""
 
@@ -222,6 +230,7 @@ Inbound = Annotated[
     | SetController
     | SetMode
     | SetTracking
+    | SetName
     | SetPairing
     | SetStructure
     | SetBias

@@ -32,6 +32,22 @@ export class SimulationTab {
     $("export-ascii").addEventListener("click", () => this.download("ascii"));
     $("save-run").addEventListener("click", () => this.download("run"));
     $("replay-button").addEventListener("click", () => $("replay-file").click());
+    $("student-name").addEventListener("change", (ev) => {
+      const name = ev.target.value.trim().replace(/\s+/g, " ").slice(0, 64);
+      ev.target.value = name;
+      app.send({ type: "set_name", name });
+      $("student-hint").hidden = !name;
+      app.status.notice(name ? `Your exports now carry the name ${name}` : "Your exports carry no name");
+    });
+    document.addEventListener("vcl:welcome", (ev) => {
+      const lab = ev.detail.lab ?? {};
+      const field = $("student-field");
+      // The free lab asks here; a lab's start page asks before the lab opens. Not on a
+      // follower's page: it is the lecture's, not the student's.
+      field.hidden = !lab.free || !!ev.detail.following;
+      $("student-name").value = lab.student ?? "";
+      $("student-hint").hidden = !lab.student;
+    });
     $("replay-file").addEventListener("change", (ev) => {
       const file = ev.target.files?.[0];
       ev.target.value = ""; // the same file may be chosen again
@@ -280,7 +296,7 @@ export class SimulationTab {
     box.hidden = !r;
     if (r) box.textContent = `Replaying ${r.name}: ${r.applied} of ${r.events} changes made; it ends at t = ${fmt(r.t_end)} s. Change anything to take over from here.`;
     // A run file is replayed in the free lab only (the server refuses it in a lab).
-    const free = this.app.lab?.replay !== false;
+    const free = this.app.lab?.free !== false;
     $("replay-button").hidden = !free;
   }
 

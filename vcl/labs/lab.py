@@ -301,8 +301,9 @@ class Lab:
                 "hide": {"tabs": list(h.tabs), "panels": list(h.panels),
                          "plots": list(h.plots), "analysis": list(h.analysis)},
                 "checks": [c.model_dump() for c in self.file.checks],
-                # A run file may be replayed in the free lab only (vcl.web.api.replay).
-                "replay": is_free(self)}
+                # The free lab: a run file may be replayed (vcl.web.api.replay) and the page
+                # asks for the name (a lab's start page asks for it).
+                "free": is_free(self)}
 
 
 def free_lab() -> Lab:
@@ -417,7 +418,7 @@ def export_lines(lab: Lab, student: str | None, draws: dict[str, float],
                  seed_from: str) -> list[str]:
     """What an export says of its lab: name, title, file hash, student, per-student draws."""
     if is_free(lab):
-        return []
+        return [f"student: {student}"] if student else []
     lines = [f"lab: {lab.name} ({lab.title})"]
     if lab.sha256:
         lines.append(f"lab file sha256: {lab.sha256}")

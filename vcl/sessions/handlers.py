@@ -68,6 +68,8 @@ async def handle(session: Session, msg: Any) -> None:
             session.lab.rules.check_tracking(msg.on)
             session.sim.set_setpoint_tracking(msg.on)
             session.changed()
+        case pm.SetName():
+            _on_set_name(session, msg)
         case pm.SetPairing():
             await _on_set_pairing(session, msg)
         case pm.SetStructure():
@@ -94,7 +96,8 @@ async def handle(session: Session, msg: Any) -> None:
 
 #: Messages that leave a replay playing: they change nothing the run file records.
 _PLAYBACK_ONLY = (pm.Ping, pm.Run, pm.Stop, pm.SetSpeed, pm.HistoryRequest, pm.Analyse,
-                  pm.Broadcast, pm.ShowTab, pm.Overview, pm.Watch, pm.Present, pm.Hello)
+                  pm.Broadcast, pm.ShowTab, pm.Overview, pm.Watch, pm.Present, pm.Hello,
+                  pm.SetName)
 
 
 async def prepared(session: Session, what: str, change: Callable[[Simulation], None]) -> None:
@@ -222,6 +225,16 @@ async def _on_set_structure(session: Session, msg: Any) -> None:
     await prepared(session, "changing the control structure",
                          lambda sim: sim.set_structure(structure))
     session.changed()
+
+def _on_set_name(session: Session, msg: Any) -> None:
+    """The name the student typed; in a lab whose draws follow the name it is fixed (the
+    start page asked for it, and the parameters were drawn from it)."""
+    if session.lab.file.seed == "name":
+        raise ConfigError("name", "the name is fixed in this lab: your parameters were drawn "
+                          "from the name typed on the start page")
+    name = " ".join(msg.name.split())  # trimmed, inner runs of spaces made one
+    session.student = name or None
+    session.send_state()
 
 def _on_set_setpoint(session: Session, msg: Any) -> None:
     pvs = list(session.sim.structure.cvs)
