@@ -18,7 +18,7 @@ from vcl import Controller, Parameter, Signals, Variable, register_controller
 from vcl.controller import Prediction
 
 from .core import ESTIMATORS, FORMS, METHODS, VARIANTS, Law, Memory, Variant, Weights, fast_step
-from .plant_model import plant_model
+from .plant_model import delay_samples, plant_model, with_input_delay
 from .qp import QP, SOLVERS, Bounds
 
 __all__ = ["MPC"]
@@ -66,7 +66,9 @@ $L_d = l_d C^+$ and $L_p = l_p I$.
 The model comes from the plant: a discrete plant's own matrices, or the linearisation at the
 operating point where the loop is closed, discretised by zero-order hold at $T_s$ (re-done when
 a plant parameter changes). On a nonlinear plant the model is right only near that point: the
-mismatch is real, and only the offset-free variants remove its offset.
+mismatch is real, and only the offset-free variants remove its offset. A plant's dead time θ
+(the FOPDT's) is in the model as a delay line of round(θ / Ts) samples of the MVs, so the
+prediction knows that a move reaches the plant only then.
 
 ### Weights and bounds
 
@@ -243,6 +245,8 @@ class MPC(Controller):
         self._bounded = False
         self._last = None
         self._x_zero = np.zeros(len(plant.states))
+        self._nx = len(plant.states)  # the plant's states in the model (before the delay line)
+        self._nd = 0  # the dead time in samples: a delay line of as many inputs in the model
         self._first = True
         # d̂ (one per state of the model) and p̂ (one per CV), recorded beside the plant.
         units = {v.name: v.unit for v in plant.outputs}
@@ -323,10 +327,23 @@ class MPC(Controller):
         if sig.d is not None and len(sig.d):
             measured = [i for i, v in enumerate(plant.disturbances) if v.measured]
             d[measured] = sig.d
-        self._model = plant_model(plant, x, self._all_inputs(u_mv), d,
-                                  self.sample_time(self.params), self.mv_idx, self.cv_idx)
+        self._set_model(plant_model(plant, x, self._all_inputs(u_mv), d,
+                                    self.sample_time(self.params), self.mv_idx, self.cv_idx))
+
+    def _set_model(self, model) -> None:
+        """Adopt the plant's model, with a delay line for the plant's dead time in front."""
+        plant = self.plant
+        self._nx = model.sizes[0]
+        self._nd = delay_samples(float(plant.dead_time(plant.params)),
+                                 self.sample_time(self.params))
+        self._model = with_input_delay(model, self._nd)
+        self._x_zero = np.zeros(self._model.sizes[0])
         self._model_stale = False
         self._law_key = None
+
+    def _augment(self, x: np.ndarray, line: np.ndarray) -> np.ndarray:
+        """The plant state and the inputs on their way through the dead time (newest first)."""
+        return np.concatenate((x, line)) if self._nd else x
 
     def _weights(self) -> Weights:
         """The weights of the variables divided by the spans of their declared ranges."""
@@ -403,6 +420,8 @@ class MPC(Controller):
         if x is None:
             x = np.asarray(self.plant.x0(), dtype=float)
         law = self._law
+        # The line holds the MVs taken over, as if held for the whole dead time.
+        x = self._augment(x, np.tile(u, self._nd))
         self._m = self._fast.pack(law.memory(x, u, np.asarray(sig.y, dtype=float)))
         self._first = True
         self._notes = []
@@ -417,6 +436,8 @@ class MPC(Controller):
                 self._relinearise(sig, np.asarray(sig.u, dtype=float))
             m_old = self._fast.unpack(self._m, self._law.memory(*self._zeros()))
             self._refresh()
+            if m_old.x.size != self._model.sizes[0]:
+                m_old = self._resized(m_old)  # the dead time moved by whole samples
             self._m = self._fast.pack(m_old)  # the memory is in absolute units: it carries over
         F, law = self._fast, self._law
         Np = law.Np
@@ -424,8 +445,14 @@ class MPC(Controller):
         if preview.shape[0] < Np + 1:  # a shorter preview: hold its last row
             preview = np.vstack([preview, np.tile(preview[-1], (Np + 1 - preview.shape[0], 1))])
         x = sig.x if sig.x is not None else (
-            np.asarray(sig.outputs)[self._x_from_y] if self._x_from_y is not None else
-            self._x_zero)
+            np.asarray(sig.outputs)[self._x_from_y] if self._x_from_y is not None else None)
+        if x is None:
+            x = self._x_zero
+        elif self._nd:
+            # The line: the MVs sent in the last nd samples, newest first (the memory's u(k-1),
+            # then its line moved down by one).
+            nx, nu = self._nx, len(self.mv_idx)
+            x = np.concatenate((x, self._m[F.u1], self._m[nx:nx + (self._nd - 1) * nu]))
         v = np.concatenate((self._m, sig.y, preview[:Np + 1].ravel(), x, _ONE))
         self._k += 1
         if self._first:
@@ -456,6 +483,16 @@ class MPC(Controller):
         self._last = (v, U, u, sig.t, F, law)
         self._m = F.N @ v + F.Nu @ u
         return u
+
+    def _resized(self, mem: Memory) -> Memory:
+        """The memory for a model whose delay line changed length: the plant's part kept, the
+        line's inputs those held (u(k-1)), its disturbance estimates 0."""
+        nx, nu, nd = self._nx, len(self.mv_idx), self._nd
+        line = np.tile(mem.u1, nd)
+        for f in ("x", "x1"):
+            setattr(mem, f, np.concatenate((getattr(mem, f)[:nx], line)))
+        mem.d = np.concatenate((mem.d[:nx], np.zeros(nd * nu)))
+        return mem
 
     def _zeros(self):
         n, nu, ny = self._law.model.sizes
@@ -516,8 +553,8 @@ class MPC(Controller):
         out = [float("nan")] * len(self.recorded)
         if est is not None:
             d, p = (np.asarray(a, dtype=float).ravel() for a in est)
-            if d.size == nx:
-                out[:nx] = d.tolist()
+            if d.size >= nx:  # the plant's states (a delay line's entries follow)
+                out[:nx] = d[:nx].tolist()
             if p.size == len(self.structure.cvs):
                 out[nx:] = p.tolist()
         return out
@@ -543,16 +580,16 @@ class MPC(Controller):
         if self._fast is None or self.params is not self._seen:
             if self._model is None or self._model_stale:
                 plant = self.plant
-                self._model = plant_model(
+                self._set_model(plant_model(
                     plant, plant.x0(), plant.u0(), np.zeros(len(plant.disturbances)),
-                    self.sample_time(self.params), self.mv_idx, self.cv_idx)
-                self._model_stale = False
-                self._law_key = None
+                    self.sample_time(self.params), self.mv_idx, self.cv_idx))
             self._refresh()
+        if v.estimator == "none" and self._nd:
+            return None  # the law reads its own past moves (the delay line): not from outputs
         F, law = self._fast, self._law
         nm, Np = F.nm, law.Np
         ncv, ny = len(self.cv_idx), len(self.plant.outputs)
-        n = law.model.sizes[0]
+        n = self._nx
         nw = ncv + ny
         # v = [m; y_cv; r(k); r(k+1..k+Np); x; 1] = Em m + Ew w with w = [r; outputs].
         Ew = np.zeros((F.T.shape[1], nw))

@@ -8,6 +8,10 @@ model is exact at that point in absolute units, not only in deviations:
 
     dx/dt ≈ f(x0, u0, d0) + Ac (x - x0) + Bc (u - u0)
     x(k+1) = Ad x(k) + Bd u(k) + c,    y = C x + e
+
+A plant with an input dead time θ (`Plant.dead_time`, every MV delayed) gets a delay line of
+``round(θ / Ts)`` samples in front of it (`with_input_delay`), so that the MPC predicts the
+delay instead of ignoring it.
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ from vcl.analysis.linearise import linearise
 
 from .core import Model
 
-__all__ = ["plant_model"]
+__all__ = ["plant_model", "with_input_delay", "delay_samples"]
 
 _FH: OrderedDict[tuple, ca.Function] = OrderedDict()
 
@@ -100,3 +104,31 @@ def _from_discrete(plant, mats, x, u, d, Ts, mv_idx, cv_idx) -> Model:
     Cm = C[cv_idx]
     e = (D[cv_idx][:, others] @ u[others] if others else 0) + np.asarray(p)[cv_idx]
     return Model(Ak, Bk, Cm, c=ck, e=e, u_ref=u[mv_idx])
+
+
+def delay_samples(theta: float, Ts: float) -> int:
+    """The dead time ``theta`` in whole samples of ``Ts`` (rounded; 0: none)."""
+    return int(round(theta / Ts)) if theta > 0 and Ts > 0 else 0
+
+
+def with_input_delay(model: Model, d: int) -> Model:
+    """``model`` with its inputs delayed by ``d`` samples: the state ``[x; u(k-1); ...;
+    u(k-d)]``, and
+
+        x(k+1) = A x(k) + B u(k-d) + c,    u(k-i+1) moves down the line,    y = C x + e
+
+    (``d = 0``: the model itself)."""
+    if d <= 0:
+        return model
+    n, m, _ = model.sizes
+    N = n + d * m
+    A = np.zeros((N, N))
+    A[:n, :n] = model.A
+    A[:n, n + (d - 1) * m:] = model.B  # the oldest input, u(k-d), acts on the plant
+    for i in range(1, d):
+        A[n + i * m:n + (i + 1) * m, n + (i - 1) * m:n + i * m] = np.eye(m)
+    B = np.zeros((N, m))
+    B[n:n + m] = np.eye(m)
+    C = np.hstack([model.C, np.zeros((model.C.shape[0], d * m))])
+    return Model(A, B, C, c=np.concatenate([model.c, np.zeros(d * m)]), e=model.e,
+                 u_ref=model.u_ref)
