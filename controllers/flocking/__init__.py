@@ -102,9 +102,10 @@ with the clearance $|x_i - o| - \rho$ for the distance. The avoidance applies to
 
 What the lab shows on Table 5-1's scenario (DESIGN.md section 4, `vcl replicate swarm`): without
 avoidance the robots come closer than $r$; with either printed switch they do not. The smooth
-map is not gentler than the nonsmooth one, which is already a continuous ramp; the hard switch
-is what gives the control spikes the thesis describes. $v_2$ scales with $1/|\chi|^2$: the
-spikes come when $\chi$ passes near zero.
+map is gentler than the nonsmooth one only in part (lower peaks of the same order, a higher one
+for robot 3): (5-72) is already a continuous ramp; the hard switch is what gives the control
+spikes the thesis describes. $v_2$ scales with $1/|\chi|^2$: the spikes come when $\chi$ passes
+near zero (docs/replications/swarm has the figures).
 
 ### Taking over
 

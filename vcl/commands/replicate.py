@@ -1,5 +1,7 @@
 """``vcl replicate pi2 [--out DIR]``: regenerate Table 3-1 from our own optimiser (seed 3.3);
-``vcl replicate mpc [--plant FILE.toml] [--json]``: classify the 48 variants of Table 4-1."""
+``vcl replicate mpc [--plant FILE.toml] [--json]``: classify the 48 variants of Table 4-1;
+``vcl replicate swarm [--json]``: Table 5-1's scenario in the four avoidance cases and with a
+stopped follower (seed 5.4)."""
 
 from __future__ import annotations
 
@@ -10,19 +12,23 @@ from pathlib import Path
 
 __all__ = ["add_parser", "out_dir", "run"]
 
-TARGETS = ("pi2", "mpc")
+TARGETS = ("pi2", "mpc", "swarm")
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "replicate",
-        help="regenerate a table of the seed (pi2: Table 3-1; mpc: Table 4-1)",
+        help="regenerate a table of the seed (pi2: Table 3-1; mpc: Table 4-1; swarm: "
+        "Table 5-1's scenario)",
         description="pi2: sweep theta/tau over log-spaced ratios in [0.1, 50], find the "
         "ITAE-optimal PI² tuning of each scheme at each ratio on all cores, fit the correlations "
         "as chapter 3 does, and write a report (coefficients.md, optimal.csv, figures) to DIR. "
         "mpc: simulate the 48 variants of Table 4-1 on the seed's CSTR and Rawlings plant C "
         "(or --plant FILE.toml), each with an exact model and a 20 %% input-gain mismatch, "
-        "classify tracking and disturbance rejection, and write a report beside the table.",
+        "classify tracking and disturbance rejection, and write a report beside the table. "
+        "swarm: run Table 5-1's three robots without avoidance, with the switches (5-72), "
+        "(5-74) and a hard switch at R, and with robot 2 stopped for 3 s at t = 5 s; write the "
+        "distance and control graphs and the claims, case by case.",
     )
     p.add_argument("target", choices=TARGETS, help="what to replicate")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
@@ -34,7 +40,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="mpc: a discrete linear plant file instead of the CSTR and plant C "
                    "(repeatable)")
     p.add_argument("--json", action="store_true",
-                   help="mpc: print one JSON object per row and model on stdout")
+                   help="mpc: print one JSON object per row and model on stdout; swarm: per "
+                   "case the closest approach (distance, pair, time), whether it fell below r, "
+                   "and the peak abs(v2) and abs(dv2/dt) per robot")
 
 
 def out_dir(args: argparse.Namespace) -> Path:
@@ -45,6 +53,8 @@ def out_dir(args: argparse.Namespace) -> Path:
 def run(args: argparse.Namespace) -> int:
     if args.target == "mpc":
         return run_mpc(args)
+    if args.target == "swarm":
+        return run_swarm(args)
     from ..controllers.pi2.replicate import run_sweep, write_report
 
     if args.points < 2:
@@ -89,4 +99,23 @@ def run_mpc(args: argparse.Namespace) -> int:
     agree = sum(v.agrees for v in verdicts)
     print(f"{len(verdicts)} classifications ({agree} as in Table 4-1) in {seconds:.1f} s; "
           f"report {report}", file=sys.stderr if args.json else sys.stdout)
+    return 0
+
+
+def run_swarm(args: argparse.Namespace) -> int:
+    """Table 5-1's scenario, five cases, then the report."""
+    import json
+
+    from ..controllers.flocking.replicate import run_all, summary, write_report
+
+    t0 = time.perf_counter()
+    results = run_all()
+    seconds = time.perf_counter() - t0
+    if args.json:
+        for r in results:
+            print(json.dumps(summary(r)))
+    out = out_dir(args)
+    write_report(results, out)
+    print(f"{len(results)} cases in {seconds:.1f} s; report in {out}",
+          file=sys.stderr if args.json else sys.stdout)
     return 0
