@@ -1,11 +1,13 @@
 """The swarm's speed (issue 9): compile and step figures of the engine, and the arena's frames in
-headless Chromium. ``python -m vcl.bench_swarm [--n 10,50,100] [--browser N] [--json]``.
+headless Chromium. ``vcl bench --swarm`` or ``python -m vcl.bench_swarm [--n 10,50,100]
+[--runs 3] [--browser N] [--json]``.
 
 Engine: for each number of robots, the time to build the flocking law and compile the RK4 step
 (the whole period is one flat CasADi program), the time to warm every chunk shape, and the
 real-time factor of one session at dt = 1 ms (simulated seconds per wall-clock second, and per
 CPU second of the process, which a loaded machine does not change much), after a first simulated
-second, with the default smooth avoidance (every pair) and without avoidance.
+second, with the default smooth avoidance (every pair) and without avoidance: medians of
+``--runs`` stretches of 3 s, and the largest N measured that kept real time.
 
 Browser: the real page on a real server, the swarm of N robots on a grid in Manual (frames come
 at the server's 20 a second whatever the real-time factor; the arena redraws every robot, zone,
@@ -47,26 +49,60 @@ class EngineFigure:
     max_rss_mib: float
 
 
-def engine_figure(n: int, avoid: int, seconds: float = 3.0) -> EngineFigure:
+def engine_figure(n: int, avoid: int, seconds: float = 3.0, runs: int = 1) -> EngineFigure:
+    """Build and warm once, then ``runs`` measured stretches of ``seconds`` each (a fresh
+    session each, the compiled program shared): the real-time factors are their medians."""
     from .engine import Simulation
     from .registry import default_registry
 
     reg = default_registry()
+
+    def session() -> Simulation:
+        sim = Simulation(reg.plant("swarm")({"N": n}),
+                         reg.controller("flocking")({"avoid": avoid}))
+        sim.set_mode("auto")
+        return sim
+
     t0 = time.perf_counter()
-    sim = Simulation(reg.plant("swarm")({"N": n}), reg.controller("flocking")({"avoid": avoid}))
-    sim.set_mode("auto")
+    sim = session()
     prog = sim.wiring().program
     t1 = time.perf_counter()
     sim.prepare()
     t2 = time.perf_counter()
-    sim.advance(1000)
-    t3, c3 = time.perf_counter(), time.process_time()
-    sim.advance(round(seconds * 1000))
-    t4, c4 = time.perf_counter(), time.process_time()
+    wall, cpu = [], []
+    for k in range(max(1, runs)):
+        if k:
+            sim = session()
+            sim.prepare()
+        sim.advance(1000)
+        t3, c3 = time.perf_counter(), time.process_time()
+        sim.advance(round(seconds * 1000))
+        t4, c4 = time.perf_counter(), time.process_time()
+        wall.append(seconds / (t4 - t3))
+        cpu.append(seconds / (c4 - c3))
     return EngineFigure(n, avoid, round(t1 - t0, 2), round(t2 - t1, 2),
-                        round(seconds / (t4 - t3), 2), round(seconds / (c4 - c3), 2),
+                        round(statistics.median(wall), 2), round(statistics.median(cpu), 2),
                         int(prog.step.n_instructions()),
                         round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024))
+
+
+def largest_realtime(figures: list[EngineFigure], per_cpu: bool = False) -> int | None:
+    """The largest N measured whose session kept real time (None: none did)."""
+    ok = [f.n for f in figures if (f.realtime_cpu if per_cpu else f.realtime) >= 1.0]
+    return max(ok) if ok else None
+
+
+def format_engine(figures: list[EngineFigure]) -> str:
+    lines = [f"N = {f.n:3d}, avoid {f.avoid}: build {f.build_s:6.1f} s, warm {f.warm_s:6.1f} s, "
+             f"{f.instructions_per_step:7d} instructions/step, {f.realtime:6.2f}x real time "
+             f"({f.realtime_cpu:.2f}x per CPU second), max RSS {f.max_rss_mib:.0f} MiB"
+             for f in figures]
+    for avoid in sorted({f.avoid for f in figures}):
+        mine = [f for f in figures if f.avoid == avoid]
+        lines.append(f"avoid {avoid}: the largest N measured at real time: "
+                     f"{largest_realtime(mine)} (per CPU second: "
+                     f"{largest_realtime(mine, per_cpu=True)})")
+    return "\n".join(lines)
 
 
 _TIME_UPDATES = """() => {
@@ -141,19 +177,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--browser", type=int, default=0, metavar="N",
                     help="also time the arena with N robots in headless Chromium")
     ap.add_argument("--tab", default=None, help="the page's tab shown while the arena is timed")
+    ap.add_argument("--runs", type=int, default=3, help="measured stretches per N (medians)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     out: dict[str, Any] = {"engine": []}
+    figures = []
     for n in (int(k) for k in args.n.split(",") if k):
         for avoid in (int(a) for a in args.avoid.split(",") if a):
-            fig = engine_figure(n, avoid)
+            fig = engine_figure(n, avoid, runs=args.runs)
+            figures.append(fig)
             out["engine"].append(asdict(fig))
             if not args.json:
-                print(f"N = {n:3d}, avoid {avoid}: build {fig.build_s:6.1f} s, warm "
-                      f"{fig.warm_s:6.1f} s, {fig.instructions_per_step:7d} instructions/step, "
-                      f"{fig.realtime:6.2f}x real time ({fig.realtime_cpu:.2f}x per CPU second), "
-                      f"max RSS {fig.max_rss_mib:.0f} MiB",
-                      flush=True)
+                print(format_engine([fig]).splitlines()[0], flush=True)
+    if figures and not args.json:
+        print("\n".join(format_engine(figures).splitlines()[len(figures):]))
     if args.browser:
         fig = arena_figure(args.browser, tab=args.tab)
         out["arena"] = asdict(fig)

@@ -71,6 +71,15 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="fresh pages the redraw is measured on (default 5)")
     m.add_argument("--churn-connections", type=_positive(int), default=None, metavar="N",
                    help="connections the churn scenario opens and closes (default 1000)")
+    m.add_argument("--swarm", action="store_true",
+                   help="the robot swarm's build time, instructions per step and real-time "
+                   "factor per number of robots, and the largest number kept at real time "
+                   "(python -m vcl.bench_swarm has more options)")
+    m.add_argument("--swarm-n", default="10,50,100", metavar="N,...",
+                   help="with --swarm: numbers of robots (default 10,50,100)")
+    m.add_argument("--swarm-browser", type=int, default=0, metavar="N",
+                   help="with --swarm: also the arena's frames per second with N robots in "
+                   "headless Chromium (needs playwright)")
     m.add_argument("--mpc", action="store_true",
                    help="one MPC sample on the CSTR (unconstrained, constrained, with soft "
                    "output bounds) and the Table 4-1 replication's time")
@@ -119,6 +128,11 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.mpc:
         return _mpc(args, progress)
+    if args.swarm:
+        from ..bench_swarm import main as swarm_main
+
+        return swarm_main(["--n", args.swarm_n, "--browser", str(args.swarm_browser),
+                           *(["--json"] if args.json else [])])
     if args.redraw:
         return _redraw(args, progress)
     if args.lecture:
