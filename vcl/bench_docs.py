@@ -51,12 +51,18 @@ def machine() -> dict[str, Any]:
             "date": dt.datetime.now(dt.UTC).strftime("%Y-%m-%d"), "load": load}
 
 
-def _stamp(d: dict[str, Any], what: str) -> str:
+def _loads(xs: list[float] | None) -> str:
+    return ", ".join(f"{x:g}" for x in xs or []) or "?"
+
+
+def _stamp(d: dict[str, Any], what: str, before: list[float] | None = None) -> str:
+    """Which run: the commit, the date, the CPUs and the load averages (1, 5, 15 min) when it
+    ended (`machine` is taken as the JSON is written) and, where it was kept, before it."""
     m = d.get("machine", {})
-    load = m.get("load") or d.get("load_before") or []
+    was = f"load {_loads(before)} before the run and " if before else "load "
     return (f"{what}, at commit {m.get('commit') or '?'} on {m.get('date') or '?'}: "
-            f"{m.get('cpus', '?')} CPUs, load {', '.join(f'{x:g}' for x in load) or '?'} "
-            "(1, 5, 15 min) before the run.")
+            f"{m.get('cpus', '?')} CPUs, {was}{_loads(m.get('load'))} at its end "
+            "(1, 5, 15 min averages).")
 
 
 def _table(head: tuple[str, ...], rows: list[tuple[str, ...]]) -> str:
@@ -110,12 +116,13 @@ def _soak(d: dict[str, Any]) -> str:
         ("frame intervals over 250 ms", f"{s['gaps_over_250ms']}", ""),
         ("real-time factor: p10, median", f"{s['p10']:.3f}, {s['median']:.3f}", ">= 0.95"),
         ("server CPU", "-" if s["server_cpu"] is None else
-         f"{s['server_cpu']:.2f} s per s ({s['server_cpu'] / s['sessions'] * 1e3:.1f} ms per "
+         f"{s['server_cpu']:.2f} s per s "
+         f"({s['server_cpu'] / (s['sessions'] * s['median']) * 1e3:.1f} ms per simulated "
          "session-second)", ""),
     ]
-    what = (f"`vcl bench --soak`: {s['sessions']} sessions for {s['seconds'] / 60:.1f} min; "
-            f"load {', '.join(f'{x:g}' for x in s['load_after'])} after")
-    return _stamp(d, what) + "\n\n" + _table(("figure", "measured", "target"), rows)
+    what = f"`vcl bench --soak`: {s['sessions']} sessions for {s['seconds'] / 60:.1f} min"
+    return (_stamp(d, what, s["load_before"]) + "\n\n"
+            + _table(("figure", "measured", "target"), rows))
 
 
 def _abuse(d: dict[str, Any]) -> str:
@@ -126,9 +133,8 @@ def _abuse(d: dict[str, Any]) -> str:
                      else f"**{s['p10']:.3f}**", f"{s['gap_p99_ms']:.0f} ms",
                      f"{s['gap_max_ms']:.0f} ms", str(s["gaps_over_250ms"]),
                      f"{s['rss_before'] / MIB:.0f} -> {s['rss_peak'] / MIB:.0f} MiB"))
-    what = (f"`vcl bench --abuse`: {a['victims']} victims; load "
-            f"{', '.join(f'{x:g}' for x in a['load_after'])} after")
-    return _stamp(d, what) + "\n\n" + _table(
+    what = f"`vcl bench --abuse`: {a['victims']} victims"
+    return _stamp(d, what, a["load_before"]) + "\n\n" + _table(
         ("scenario", "victims p10", "gap p99", "gap max", "gaps > 250 ms",
          "server RSS before -> peak"), rows)
 
