@@ -115,3 +115,32 @@ def test_watch_checks_again_on_every_save(tmp_path):
     finally:
         proc.kill()
         proc.wait()
+
+
+def test_a_linear_model_that_disagrees_with_f_is_named_and_a_drift_is_noted(tmp_path):
+    """The reference is the plant's own analytic model K / (tau s + 1), written by hand here:
+    given with twice the gain, it is refused at its line; given right, it passes."""
+    text = (GOOD / "first_order.py").read_text()
+    model = '''
+
+    def linear_model(self, p):
+        import control
+
+        return control.ss([[-1 / p["tau"]]], [[GAIN * p["K"] / p["tau"]]], [[1.0]], [[0.0]])
+'''
+    right = tmp_path / "right.py"
+    right.write_text(text + model.replace("GAIN", "1"))
+    passed, findings = check_path(right, run_steps=0)
+    assert not findings and passed == ["plant 'first_order'"]
+    wrong = tmp_path / "wrong.py"
+    wrong.write_text(text + model.replace("GAIN", "2"))
+    (finding,) = check_path(wrong, run_steps=0)[1]
+    assert finding.line == _line_of(wrong, "def linear_model(")
+    # At 0 rad/s the true gain is K = 2 and the wrong model's 2K = 4: (4 - 2) / 2 = 1.
+    assert "differ by 1 (relative) at 0 rad/s" in finding.message
+    drifting = tmp_path / "drifting.py"
+    drifting.write_text(text + "\n    def x0(self):\n        return [1.0]\n")
+    (note,) = check_path(drifting, run_steps=0)[0]
+    # dy/dt = (-y + K u) / tau = -1 at y = 1, u = 0.
+    assert note == "plant 'first_order' (note: not at rest at its defaults: dy/dt = -1 at " \
+        "x0, u0 (a step response then starts on a drift))"

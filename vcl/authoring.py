@@ -3,7 +3,8 @@ and name, as ``vcl check FILE.py`` prints it and ``vcl serve --plugins`` logs it
 
 `check_path` imports a module (a ``*.py`` file or a package folder) or every module of a
 folder as the registry would, runs the contract checker (`vcl.checks`) on each class it
-registers, and then, for a plant that keeps it, 10^5 RK steps at its defaults in Manual: every
+registers, and then, for a plant that keeps it, its own `linear_model` (if any) against finite
+differences of ``f`` and ``h``, and 10^5 RK steps at its defaults in Manual: every
 problem becomes a `Finding` that names the file, the line (the line of the item the message
 names, else of the method, else of the class) and the module's name, with the checker's
 sentence.
@@ -18,6 +19,9 @@ import time
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from .registry import Registry
 
@@ -199,6 +203,87 @@ def _run_plant(cls: type, steps: int) -> str | None:
     return None
 
 
+def _numeric(plant: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
+    """``f`` and ``h`` of ``plant`` at its parameters as one numeric CasADi function of
+    (x, u, d), and the defaults x0, u0, d = 0."""
+    import casadi as ca
+
+    x, u, d = (ca.SX.sym(n, len(g)) for n, g in
+               (("x", plant.states), ("u", plant.inputs), ("d", plant.disturbances)))
+    p = {k: ca.SX(v) for k, v in plant.params.items()}
+    dx = plant.f(0.0, x, u, d, p)
+    y = plant.h(0.0, x, u, d, p)
+    dx = ca.vertcat(*dx) if isinstance(dx, list | tuple) else dx
+    y = ca.vertcat(*y) if isinstance(y, list | tuple) else y
+    fn = ca.Function("fh", [x, u, d], [dx, y])
+    return (fn, np.asarray(plant.x0(), dtype=float), np.asarray(plant.u0(), dtype=float),
+            np.zeros(len(plant.disturbances)))
+
+
+def at_rest(cls: type) -> str | None:
+    """A note when the plant is not at rest at its defaults (dx/dt != 0 at x0, u0, d = 0): not
+    a fault (a pendulum may start released), but worth knowing before a student's step."""
+    plant = cls()
+    if plant.sample_time() > 0:
+        return None
+    fn, x0, u0, d0 = _numeric(plant)
+    dx = np.asarray(fn(x0, u0, d0)[0], dtype=float).ravel()
+    scale = max(1.0, float(np.max(np.abs(x0))) if x0.size else 1.0)
+    worst = int(np.argmax(np.abs(dx))) if dx.size else 0
+    if dx.size and abs(dx[worst]) > 1e-9 * scale:
+        return (f"not at rest at its defaults: d{plant.states[worst].name}/dt = "
+                f"{dx[worst]:.4g} at x0, u0 (a step response then starts on a drift)")
+    return None
+
+
+def check_linear_model(cls: type, rel: float = 1e-4) -> str | None:
+    """Compare the plant's own `linear_model` (if it gives one) with central finite
+    differences of ``f`` and ``h`` at the defaults, as frequency responses from [u; d] to y
+    (a realisation may use other state coordinates); the failure, or None."""
+    plant = cls()
+    try:
+        lm = plant.linear_model(plant.params)
+    except Exception as exc:  # noqa: BLE001 - the module's failure, in a sentence
+        return f"linear_model failed: {exc}"
+    if lm is None or plant.sample_time() > 0:
+        return None
+    fn, x0, u0, d0 = _numeric(plant)
+    nx, nu = x0.size, u0.size
+    z0 = np.concatenate([x0, u0, d0])
+
+    def fh(z: np.ndarray) -> np.ndarray:
+        dx, y = fn(z[:nx], z[nx:nx + nu], z[nx + nu:])
+        return np.concatenate([np.asarray(dx, dtype=float).ravel(),
+                               np.asarray(y, dtype=float).ravel()])
+
+    J = np.empty((nx + len(plant.outputs), z0.size))
+    for i in range(z0.size):
+        h = 1e-6 * max(1.0, abs(z0[i]))
+        e = np.zeros(z0.size)
+        e[i] = h
+        J[:, i] = (fh(z0 + e) - fh(z0 - e)) / (2 * h)
+    A, B, C, D = J[:nx, :nx], J[:nx, nx:], J[nx:, :nx], J[nx:, nx:]
+    la, lb, lc, ld = (np.atleast_2d(np.asarray(m, dtype=float)) for m in (lm.A, lm.B, lm.C, lm.D))
+    if lb.shape[1] != B.shape[1] or lc.shape[0] != C.shape[0]:
+        return (f"linear_model has {lb.shape[1]} inputs and {lc.shape[0]} outputs; the plant "
+                f"has {B.shape[1]} inputs (MVs, then disturbances) and {C.shape[0]} outputs")
+    def g(s: complex, a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray
+          ) -> np.ndarray:
+        return c @ np.linalg.solve(s * np.eye(a.shape[0]) - a, b) + d if a.size else d
+
+    for w in (0.0, 0.1, 1.0, 10.0):
+        try:
+            mine, theirs = g(1j * w, A, B, C, D), g(1j * w, la, lb, lc, ld)
+        except np.linalg.LinAlgError:
+            continue  # a pole at this frequency (an integrator at 0): the others decide
+        err = np.max(np.abs(mine - theirs)) / max(1.0, float(np.max(np.abs(mine))))
+        if err > rel:
+            return (f"linear_model does not match f and h linearised by finite differences at "
+                    f"the defaults: their frequency responses differ by {err:.3g} (relative) at "
+                    f"{w:g} rad/s")
+    return None
+
+
 def check_path(path: Path | str, run_steps: int = RUN_STEPS) -> tuple[list[str], list[Finding]]:
     """Check every module ``path`` holds; (the modules that passed, the findings).
 
@@ -216,13 +301,19 @@ def check_path(path: Path | str, run_steps: int = RUN_STEPS) -> tuple[list[str],
         classes, found = check_module(file)
         findings += found
         for cls in classes:
-            if run_steps and cls._vcl_kind == "plant":  # type: ignore[attr-defined]
-                failed = _run_plant(cls, run_steps)
+            note = ""
+            if cls._vcl_kind == "plant":  # type: ignore[attr-defined]
+                failed = check_linear_model(cls)
+                if failed is None and run_steps:
+                    failed = _run_plant(cls, run_steps)
                 if failed:
-                    where, line = _locate(cls, "f", None)
+                    where, line = _locate(cls, "linear_model" if failed.startswith(
+                        "linear_model") else "f", None)
                     findings.append(Finding(where, line, _label(cls), failed))
                     continue
-            passed.append(_label(cls))
+                rest = at_rest(cls)
+                note = f" (note: {rest})" if rest else ""
+            passed.append(_label(cls) + note)
     return passed, findings
 
 

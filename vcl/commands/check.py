@@ -39,7 +39,8 @@ def _check_all(paths: list[Path], steps: int | None) -> int:
         for f in findings:
             print(f)
         for name in passed:
-            print(f"{path}: {name}: OK")
+            label, _, note = name.partition(" (note: ")
+            print(f"{path}: {label}: OK" + (f" (note: {note}" if note else ""))
         bad += len(findings)
     took = time.perf_counter() - started
     print(f"{'no problems' if not bad else f'{bad} problem' + ('s' if bad > 1 else '')} "
