@@ -144,3 +144,12 @@ def test_a_linear_model_that_disagrees_with_f_is_named_and_a_drift_is_noted(tmp_
     # dy/dt = (-y + K u) / tau = -1 at y = 1, u = 0.
     assert note == "plant 'first_order' (note: not at rest at its defaults: dy/dt = -1 at " \
         "x0, u0 (a step response then starts on a drift))"
+
+
+def test_a_registered_module_is_checked_by_its_name(capsys):
+    assert main(["check", "pid", "--steps", "0"]) == 0
+    out = capsys.readouterr().out
+    assert "controllers/pid.py: controller 'pid': OK" in out
+    assert main(["check", "no_such_module"]) == 2
+    assert "neither a file or folder nor a registered module (known: " in \
+        capsys.readouterr().err

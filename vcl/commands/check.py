@@ -1,4 +1,4 @@
-"""``vcl check FILE.py|DIR``: check plant and controller modules as the server would load them.
+"""``vcl check FILE.py|DIR|NAME``: check plant and controller modules as the server would load them.
 
 Each problem is one line, ``file:line: plant 'name': what is wrong`` (an editor jumps to it);
 ``--watch`` checks again on every save. Exit status 1 when a module has a problem.
@@ -22,11 +22,40 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "folder), run the contract checks the server runs at registration, and run each plant "
         "for 10^5 RK steps at its defaults in Manual. Every problem is printed as "
         "file:line: name: sentence. Exit status 1 when a module has a problem.")
-    p.add_argument("paths", type=Path, nargs="+", metavar="FILE.py|DIR")
+    p.add_argument("paths", type=Path, nargs="+", metavar="FILE.py|DIR|NAME",
+                   help="a module file, a package or plugin folder, or a registered module's "
+                   "name (dc_motor)")
     p.add_argument("--watch", action="store_true",
                    help="check again whenever a module file changes (Ctrl-C ends)")
     p.add_argument("--steps", type=int, default=None,
                    help="RK steps each plant runs at its defaults (default 100000; 0 skips)")
+
+
+def _resolve(paths: list[Path]) -> list[Path]:
+    """Each path as given, or for a registered module's name (``dc_motor``) the file it was
+    loaded from."""
+    import re
+
+    from ._common import CommandError
+
+    out = []
+    registry = None
+    for p in paths:
+        if p.exists() or not re.fullmatch(r"[A-Za-z_]\w*", str(p)):
+            out.append(p)
+            continue
+        if registry is None:
+            from ..registry import Registry
+
+            registry = Registry.discover()
+        origin = (registry.origins.get(("plant", str(p)))
+                  or registry.origins.get(("controller", str(p))))
+        if origin is None or not Path(origin).exists():
+            known = sorted({*registry.plants, *registry.controllers})
+            raise CommandError(f"{p}: neither a file or folder nor a registered module "
+                               f"(known: {', '.join(known)})")
+        out.append(Path(origin))
+    return out
 
 
 def _check_all(paths: list[Path], steps: int | None) -> int:
@@ -50,6 +79,7 @@ def _check_all(paths: list[Path], steps: int | None) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    args.paths = _resolve(args.paths)
     status = _check_all(args.paths, args.steps)
     if not args.watch:
         return status
