@@ -284,7 +284,8 @@ def check_linear_model(cls: type, rel: float = 1e-4) -> str | None:
     return None
 
 
-def check_path(path: Path | str, run_steps: int = RUN_STEPS) -> tuple[list[str], list[Finding]]:
+def check_path(path: Path | str, run_steps: int = RUN_STEPS, render: bool = False
+               ) -> tuple[list[str], list[Finding]]:
     """Check every module ``path`` holds; (the modules that passed, the findings).
 
     A module passes when it imports, registers at least one class and every class keeps the
@@ -297,6 +298,7 @@ def check_path(path: Path | str, run_steps: int = RUN_STEPS) -> tuple[list[str],
                             "(*.py or a package) in it")]
     passed: list[str] = []
     findings: list[Finding] = []
+    drawn: list[tuple[type, Path]] = []
     for file in files:
         classes, found = check_module(file)
         findings += found
@@ -313,7 +315,17 @@ def check_path(path: Path | str, run_steps: int = RUN_STEPS) -> tuple[list[str],
                     continue
                 rest = at_rest(cls)
                 note = f" (note: {rest})" if rest else ""
+                drawn.append((cls, file))
             passed.append(_label(cls) + note)
+    if render and drawn:
+        from .authoring_render import render_findings
+
+        failed, skipped = render_findings(drawn)
+        findings += failed
+        bad = {f.name for f in failed}
+        passed = [p for p in passed if p.split(" (note: ")[0] not in bad]
+        if skipped:
+            passed = [p if " (note: " in p else f"{p} (note: {skipped})" for p in passed]
     return passed, findings
 
 

@@ -27,6 +27,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    "name (dc_motor)")
     p.add_argument("--watch", action="store_true",
                    help="check again whenever a module file changes (Ctrl-C ends)")
+    p.add_argument("--render", action="store_true",
+                   help="also draw each plant's animation in headless Chromium (starts a "
+                   "server; needs playwright)")
     p.add_argument("--steps", type=int, default=None,
                    help="RK steps each plant runs at its defaults (default 100000; 0 skips)")
 
@@ -58,13 +61,13 @@ def _resolve(paths: list[Path]) -> list[Path]:
     return out
 
 
-def _check_all(paths: list[Path], steps: int | None) -> int:
+def _check_all(paths: list[Path], steps: int | None, render: bool = False) -> int:
     from ..authoring import RUN_STEPS, check_path
 
     started = time.perf_counter()
     bad = 0
     for path in paths:
-        passed, findings = check_path(path, RUN_STEPS if steps is None else steps)
+        passed, findings = check_path(path, RUN_STEPS if steps is None else steps, render)
         for f in findings:
             print(f)
         for name in passed:
@@ -80,11 +83,11 @@ def _check_all(paths: list[Path], steps: int | None) -> int:
 
 def run(args: argparse.Namespace) -> int:
     args.paths = _resolve(args.paths)
-    status = _check_all(args.paths, args.steps)
+    status = _check_all(args.paths, args.steps, args.render)
     if not args.watch:
         return status
     from ..authoring import watch
 
     print("watching for changes (Ctrl-C ends)", file=sys.stderr)
-    watch(args.paths, lambda: _check_all(args.paths, args.steps))
+    watch(args.paths, lambda: _check_all(args.paths, args.steps, args.render))
     return status
