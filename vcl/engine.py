@@ -40,8 +40,9 @@ F = TypeVar("F", bound=Callable[..., Any])
 #: Changes listed in the event log (the export) before it says that further ones are not.
 MAX_EVENTS = 5000
 #: Typed changes a simulation records for replay (`Simulation.changes`); past this the
-#: recording is marked incomplete and cannot be replayed.
-MAX_CHANGES = 20_000
+#: recording is marked incomplete and cannot be replayed. About 100 bytes each in a run file
+#: (0.5 MB in all), and a few hundred in memory: a session cannot grow without bound.
+MAX_CHANGES = 5000
 
 
 @dataclass(frozen=True)
@@ -707,7 +708,7 @@ class Simulation:
         # Where a signal varies it may jump at a step's end: the last RK stage of that step
         # takes the value just before the jump (the next step's first, the value after).
         left = None
-        if varying.any():
+        if varying.any() and not all(s.continuous for s in self.signals.values()):
             ends = grid_t[prog.sub :: prog.sub]
             left = self._stage_inputs(ends[None, :], u_hold, left=True)[0].T
             if not np.isfinite(left).all():

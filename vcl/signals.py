@@ -87,13 +87,20 @@ class Signal:
         # An overflow (a ramp of 1e308/s) gives inf, which the engine reports by the signal's
         # name; numpy's warning would only repeat it in the server log.
         with np.errstate(over="ignore", invalid="ignore"):
+            if on.all():  # started before every instant asked (a running class, nearly always)
+                return o + a * shape
             return np.where(on, o + a * shape, o)
+
+    @property
+    def continuous(self) -> bool:
+        """Whether the signal never jumps (so `left` is the signal itself)."""
+        return self.kind in ("constant", "ramp", "sine")
 
     def left(self, t: np.ndarray | float) -> np.ndarray:
         """The value just before ``t`` (the left limit): differs from ``self(t)`` only where the
         shape jumps at ``t``. An RK step that ends at a jump must see the value before it in
         its last stage, and the next step the value after it in its first."""
-        if self.kind in ("constant", "ramp", "sine"):  # continuous everywhere
+        if self.continuous:
             return self(t)
         t = np.asarray(t, dtype=float)
         s = t - self.start
