@@ -206,3 +206,19 @@ def test_a_session_restored_from_its_checkpoint_keeps_its_run_file():
     _same_history(back, replay(run, REG))
     old = cp.model_copy(update={"start": None, "changes": None})
     assert not run_file(restore(old, blocks, REG)).complete
+
+
+def test_a_run_past_the_most_changes_kept_is_marked_incomplete():
+    from vcl.engine import MAX_CHANGES
+
+    sim = _sim("dc_motor", "pid")
+    for i in range(MAX_CHANGES):
+        sim.set_bias("V", float(i % 7))
+    assert run_file(sim).complete
+    sim.set_bias("V", 1.0)
+    run = run_file(sim)
+    assert not run.complete and len(run.events) == MAX_CHANGES
+    # About 100 bytes a change (the figure vcl.engine states): the file stays small.
+    assert len(run.model_dump_json()) < 110 * MAX_CHANGES
+    with pytest.raises(RunFileError, match="incomplete"):
+        replay(run, REG)

@@ -35,8 +35,8 @@ def health(manager: ManagerDep) -> dict[str, Any]:
     return {"status": "ok", "sessions": len(manager.sessions)}
 
 
-#: The largest run file the page may upload for replay (a run file of the full 20,000 changes
-#: is about 3 MB).
+#: The largest run file the page may upload for replay (one of the most changes a run file
+#: keeps, `vcl.engine.MAX_CHANGES`, is about 0.5 MB; an export carries its samples too).
 MAX_RUN_BYTES = 8 * 1024 * 1024
 
 
