@@ -210,7 +210,7 @@ class Server:
 
 @contextlib.contextmanager
 def running_server(extra_env: dict[str, str] | None = None,
-                   timeout: float = 30.0, workers: int = 1) -> Iterator[Server]:
+                   timeout: float = 150.0, workers: int = 1) -> Iterator[Server]:
     """Start ``vcl serve`` on a free loopback port in a subprocess (`vcl.launch`, the tests'
     launcher too), with ``workers`` worker processes behind HAProxy; yield it."""
     # No grace period and no session cap: each ladder point starts from an empty server.
