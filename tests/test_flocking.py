@@ -41,6 +41,20 @@ def test_one_robot_tracks_table_5_1_circle_to_1e_4_within_4_s():
     assert err[-1] < 1e-4 and err.max() > 0.05  # it starts on the circle, heading wrong
 
 
+def test_closing_the_loop_with_setpoint_tracking_keeps_table_5_1_circle():
+    """The page closes the loop with "set point tracks the PV" on: the centroid's set points,
+    which shift the path, stay 0 (tracked, they moved the circle's centre by the centroid)."""
+    sim = Simulation(REG.plant("swarm")({"N": 1}), REG.controller("flocking")(TABLE))
+    sim.set_mode("auto", track=True)
+    sim.advance(4000)
+    cols, data = sim.history.table()
+    t = data[:, 0]
+    assert np.abs(col(cols, data, "r_cx")).max() == 0 and np.abs(col(cols, data, "r_cy")).max() == 0
+    err = np.hypot(col(cols, data, "x1_1") - (2 + np.cos(2 * t)),
+                   col(cols, data, "x2_1") - (2 + np.sin(2 * t)))
+    assert err[-1] < 1e-4
+
+
 def test_the_error_poles_are_the_analytic_roots_and_a_bad_gain_is_noted():
     ctrl = REG.controller("flocking")
     p1, p2 = ctrl.error_poles({"k1": -100, "k2": -20, "k3": -30, "k4": -4})

@@ -198,6 +198,10 @@ class Controller:
     decentralised: ClassVar[bool] = True
     n_states: ClassVar[int] = 0
     gain_parameter: ClassVar[str | None] = None
+    #: Whether closing the loop may set its constant set points to the PVs (the page's "set
+    #: point tracks the PV in Manual"). False for a law whose set points are not values to hold
+    #: but shifts from a neutral 0 (the flocking law moves its path by the centroid's).
+    setpoint_tracking: ClassVar[bool] = True
     #: True when the compiled law depends on the plant's parameters (an LQR gain solved from
     #: the plant's model): every plant parameter change then rebuilds the controller.
     follows_plant: ClassVar[bool] = False

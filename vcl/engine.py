@@ -863,7 +863,10 @@ class Simulation:
 
     def _track(self, sig: Signals) -> None:
         """Set each constant set point to its PV now (a shaped one, a step or a square wave the
-        student set up, is a programme and is kept)."""
+        student set up, is a programme and is kept), unless the controller's set points are
+        shifts (`Controller.setpoint_tracking`)."""
+        if not type(self.controller).setpoint_tracking:
+            return
         for j, cv in enumerate(self.structure.cvs):
             target = f"setpoint:{cv}"
             if self.signals[target].kind == "constant":

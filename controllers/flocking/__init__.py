@@ -48,7 +48,8 @@ gains says so too.
 
 A **virtual leader** moves along the **path**, centred at $(c_1, c_2)$ plus the set points of the
 centroid $(r_{\bar x_1}, r_{\bar x_2})$ (the signal generators move the path; they are not
-differentiated, so a ramp lags by $k_2/k_1$ times its slope):
+differentiated, so a ramp lags by $k_2/k_1$ times its slope; they are shifts from 0, so closing
+the loop leaves them as they are, whatever "set point tracks the PV" says):
 
 - **circle**: radius $A$ at angular rate $\omega$, counter-clockwise from the phase $\varphi$:
   $x^{ref}_L = c + A(\cos(\omega t + \varphi), \sin(\omega t + \varphi))$. This is how Table 5-1's
@@ -282,6 +283,9 @@ class Flocking(Controller):
     title = "Flocking (flatness-based, chapter 5)"
     summary = "Each robot tracks its place in a formation behind a virtual leader; avoidance."
     decentralised = False
+    # r_cx, r_cy shift the path: set to the centroid on closing the loop, they moved Table 5-1's
+    # circle from (2, 2) to (4.83, 4.17), off the arena.
+    setpoint_tracking = False
     doc = DOC
     parameters = (
         Parameter("k1", "k1", "1/s²", -100.0, -1e4, 1e4, "Position gain in x1"),
