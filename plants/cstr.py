@@ -23,8 +23,8 @@ cooled by a jacket at the coolant temperature $T_c$ (Pannocchia and Rawlings, *A
 2003; Rawlings, Mayne and Diehl, *Model Predictive Control*, Example 1.11). Feed enters at the
 flow $F_0 + \Delta F_0$ (the disturbance $\Delta F_0$ is a change of the inlet flow), the
 temperature $T_0$ and the concentration $c_0$; the outlet flow $F$ leaves through a valve.
-**Time is in minutes**: one simulated "second" of the page is one minute of the reactor, so run it
-faster than real time (the Simulation tab's speed).
+**Time is in minutes** (`time_unit = "min"`): at speed 1 the page runs one minute of the reactor
+a second, and its axes, readings and speed menu say min.
 
 ### Model
 
@@ -115,6 +115,7 @@ class CSTR(Plant):
     pairings = {"Tc": ("c", "T"), "F": ("h",)}
     measurable_state = True  # concentration, temperature and level are all measured
     time_scale = 60.0  # minutes: a set-point step of the MPC settles in about 20 min
+    time_unit = "min"  # the published equations are per minute
     # The reactor's drawing (level, temperature colour, jacket, valve) lives beside it.
     animation = read_asset(__file__, ".js")
 

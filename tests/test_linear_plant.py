@@ -230,3 +230,23 @@ def test_the_cstr_presets_absolute_units_are_those_its_matrices_have_against_the
     info = REG.plant("linear").info(REG.plant("linear")({"preset": 2}))
     assert {a["name"] for a in info["absolute"]} == set(absolute)
     assert REG.plant("linear").info(REG.plant("linear")({"preset": 5}))["absolute"] is None
+
+
+def test_the_time_unit_is_declared_once_and_followed(tmp_path):
+    """Plant.time_unit: the CSTR and the linear CSTR preset run in minutes, the other presets
+    and plants in seconds; an instructor's TOML file may say so (and nothing else); the MPC's
+    sample time is in the plant's unit."""
+    linear = REG.plant("linear")
+    assert REG.plant("cstr").info()["time_unit"] == "min"
+    assert REG.plant("dc_motor").info()["time_unit"] == "s"
+    assert linear.info(linear({"preset": 2}))["time_unit"] == "min"
+    assert linear.info(linear({"preset": 5}))["time_unit"] == "s"
+    (tmp_path / "slow.toml").write_text(GOOD + '\ntime_unit = "min"\n')
+    assert load_spec(tmp_path / "slow.toml").time_unit == "min"
+    (tmp_path / "bad.toml").write_text(GOOD + '\ntime_unit = "hours"\n')
+    with pytest.raises(LinearFileError, match="time_unit"):
+        load_spec(tmp_path / "bad.toml")
+    for plant, unit in (("cstr", "min"), ("fopdt", "s")):
+        sim = Simulation(REG.plant(plant)(), REG.controller("mpc")({"estimator": 1}))
+        ts = next(p for p in sim.controller.parameters if p.name == "Ts")
+        assert ts.unit == unit

@@ -49,6 +49,11 @@ class Plant:
     time_scale
         Seconds of simulated time that show one response (a step and its settling); the live
         chart's default time window.
+    time_unit
+        The unit of the plant's time, "s" or "min" (the CSTR's equations are per minute): the
+        engine's time and every time parameter are in it, and the page says so on its axes,
+        readings and speed menu ("1× (1 min per second)"). A plant whose unit follows a
+        structural parameter sets it in `build` (the linear plant's CSTR preset).
     pairings
         For each manipulated variable, the process variables it may control in Auto; the first
         is the default.
@@ -62,6 +67,9 @@ class Plant:
     animation: ClassVar[str | None] = None
     #: Simulated seconds a student needs to see one response: the live chart's default window.
     time_scale: ClassVar[float] = 10.0
+    #: The unit of simulated time: "s", or "min" for equations per minute (the page runs one
+    #: unit of it per second at speed 1).
+    time_unit: str = "s"
 
     states: tuple[Variable, ...] = ()
     inputs: tuple[Variable, ...] = ()
@@ -165,6 +173,7 @@ class Plant:
             "pairings": {k: list(v) for k, v in plant.pairings.items()},
             "has_animation": cls.animation is not None,
             "time_scale": float(cls.time_scale),
+            "time_unit": plant.time_unit,
         }
 
     def symbols(self) -> dict[str, ca.SX]:

@@ -226,7 +226,7 @@ class MPC(Controller):
         # the time one response takes (the CSTR's minute).
         ts = ts_plant if ts_plant > 0 else float(plant.time_scale) / 60.0
         base[[p.name for p in base].index("Ts")] = Parameter(
-            "Ts", "Ts", "s", ts, ts_plant if ts_plant > 0 else 1e-3, 1e4, "Sample time"
+            "Ts", "Ts", plant.time_unit, ts, ts_plant if ts_plant > 0 else 1e-3, 1e4, "Sample time"
             + (" (a multiple of the plant's)" if ts_plant > 0 else ""), live=False, log=True)
         out_units = {v.name: v.unit for v in plant.outputs}
         in_units = {v.name: v.unit for v in plant.inputs}

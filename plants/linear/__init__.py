@@ -107,6 +107,7 @@ class Linear(Plant):
     def build(self) -> None:
         s = self.current()
         self._s = s
+        self.time_unit = s.time_unit  # the CSTR preset's equations are per minute
 
         def var(sig, role, colour):
             lo, hi = sig.range

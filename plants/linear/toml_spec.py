@@ -3,7 +3,8 @@
 Keys: ``A``, ``B``, ``C`` (arrays of rows) and optionally ``D``, ``Bd``, ``p`` (the output
 disturbance's direction, one entry per output, or rows), ``Ts`` (0 or absent: continuous),
 ``title``, ``states``, ``inputs``, ``outputs`` (names, or tables with ``name``, ``unit``,
-``label``, ``range``, ``description``) and ``x0``. Anything else is an error, as are wrong shapes
+``label``, ``range``, ``description``), ``x0`` and ``time_unit`` ("s" or "min": the unit of
+``Ts`` and of the plant's time). Anything else is an error, as are wrong shapes
 and non-finite entries; every error names the file, the line and the key.
 """
 
@@ -12,6 +13,7 @@ from __future__ import annotations
 import re
 import tomllib
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
@@ -69,6 +71,7 @@ class LinearFile(BaseModel):
     inputs: list[str | SignalEntry] | None = None
     outputs: list[str | SignalEntry] | None = None
     x0: list[float] | None = None
+    time_unit: Literal["s", "min"] = "s"
 
     @model_validator(mode="after")
     def _shapes(self) -> LinearFile:
@@ -168,7 +171,7 @@ def load_spec(path: Path | str) -> LinearSpec:
             key, message = cause.key, str(cause)
         elif err["type"] == "extra_forbidden":
             message = ("unknown key (known: A, B, C, D, Bd, p, Ts, title, states, inputs, "
-                       "outputs, x0)")
+                       "outputs, x0, time_unit)")
         else:
             message = f"{err['msg']}" + (f" (at {'.'.join(loc[1:])})" if len(loc) > 1 else "")
         raise LinearFileError(path, _line_of(text, key) if key else None, key,
@@ -185,4 +188,4 @@ def load_spec(path: Path | str) -> LinearSpec:
         A=f.A, B=f.B, C=f.C, D=f.D, Bd=column(f.Bd, n), Dp=column(f.p, ny), Ts=f.Ts,
         title=f.title or path.stem, states=_signals(f.states, "x", n),
         inputs=_signals(f.inputs, "u", nu), outputs=_signals(f.outputs, "y", ny),
-        x0=f.x0, source=str(path))
+        x0=f.x0, source=str(path), time_unit=f.time_unit)

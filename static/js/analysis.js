@@ -6,6 +6,7 @@
 // Every graph has typed axis limits (minimum, maximum) with a reset, and PNG/SVG downloads.
 
 import { el, fmt } from "./util.js";
+import { timeUnit } from "./units.js";
 
 const GRAPHS = [
   { id: "step", title: "Unit-step response", axes: [["xaxis", "t"], ["yaxis", "y"]] },
@@ -235,10 +236,10 @@ class AnalysisTab {
   renderDesigns(designs) {
     this.designs.hidden = designs.length === 0;
     const blocks = designs.map((d, k) => {
-      const poles = d.poles.map((p) => `${complexText(p)} (damping ${fmt(p.damping, 3)}, ω_n ${fmt(p.wn)} rad/s)`).join("; ");
+      const poles = d.poles.map((p) => `${complexText(p)} (damping ${fmt(p.damping, 3)}, ω_n ${fmt(p.wn)} rad/${timeUnit()})`).join("; ");
       const verdict = d.warning
         ? el("p", { class: "analysis-warning", role: "alert", id: `analysis-design-${k}-verdict`, text: d.warning })
-        : el("p", { class: "analysis-design-ok", id: `analysis-design-${k}-verdict`, text: `Stable: 2 % settling time ${fmt(d.settling_time)} s, overshoot ${fmt(d.overshoot, 3)} %.` });
+        : el("p", { class: "analysis-design-ok", id: `analysis-design-${k}-verdict`, text: `Stable: 2 % settling time ${fmt(d.settling_time)} ${timeUnit()}, overshoot ${fmt(d.overshoot, 3)} %.` });
       const tf = el("div", { class: "analysis-tf" });
       tf.innerHTML = d.tf.mathml; // built by the server from numbers only
       return el("div", { class: "analysis-design", id: `analysis-design-${k}` },
@@ -258,13 +259,13 @@ class AnalysisTab {
       if (d.step.final !== null) {
         traces.push({ x: [d.step.t[0], d.step.t[d.step.t.length - 1]], y: [d.step.final, d.step.final], type: "scatter", mode: "lines", name: "final value", line: { color: "#888", dash: "dot", width: 1 } });
       }
-      graph.draw(traces, baseLayout("t (s)", "response"));
+      graph.draw(traces, baseLayout(`t (${timeUnit()})`, "response"));
     });
     this.designGraphs.slice(designs.length).forEach((g) => { g.figure.hidden = true; });
   }
 
   renderPoleTable(rows) {
-    const head = el("tr", {}, ...["Pole", "Damping ratio", "Natural frequency (rad/s)", "Time constant (s)"].map((h) => el("th", { scope: "col", text: h })));
+    const head = el("tr", {}, ...["Pole", "Damping ratio", `Natural frequency (rad/${timeUnit()})`, `Time constant (${timeUnit()})`].map((h) => el("th", { scope: "col", text: h })));
     const body = rows.map((p) => el("tr", {},
       el("td", { text: complexText(p) + (p.approximate ? " (Padé)" : "") }), el("td", { text: fmt(p.damping, 3) }),
       el("td", { text: fmt(p.wn) }), el("td", { text: fmt(p.tau) })));
@@ -280,7 +281,7 @@ class AnalysisTab {
     if (msg.step.final !== null && msg.summary.stable) {
       step.push({ x: [msg.step.t[0], msg.step.t[msg.step.t.length - 1]], y: [msg.step.final, msg.step.final], type: "scatter", mode: "lines", name: "final value", line: { color: "#888", dash: "dot", width: 1 } });
     }
-    g.step.draw(step, baseLayout("t (s)", `${msg.pair.pv_label}${msg.closed ? "" : pvUnit}`));
+    g.step.draw(step, baseLayout(`t (${timeUnit()})`, `${msg.pair.pv_label}${msg.closed ? "" : pvUnit}`));
 
     g.pz.draw(poleZeroTraces(msg.poles, msg.zeros, c), baseLayout("Re", "Im"));
 
@@ -288,9 +289,9 @@ class AnalysisTab {
     g.bode.draw([
       { x: w, y: msg.bode.mag_db, type: "scatter", mode: "lines", name: "magnitude", line: { color: c, width: 2 } },
       { x: w, y: msg.bode.phase_deg, type: "scatter", mode: "lines", name: "phase", xaxis: "x", yaxis: "y2", line: { color: cm, width: 2 } },
-    ], baseLayout("ω (rad/s)", "magnitude (dB)", {
+    ], baseLayout(`ω (rad/${timeUnit()})`, "magnitude (dB)", {
       height: 380,
-      xaxis: { title: { text: "ω (rad/s)" }, type: "log", anchor: "y2" },
+      xaxis: { title: { text: `ω (rad/${timeUnit()})` }, type: "log", anchor: "y2" },
       yaxis: { title: { text: "magnitude (dB)" }, domain: [0.55, 1] },
       yaxis2: { title: { text: "phase (°)" }, domain: [0, 0.45] },
       grid: { rows: 2, columns: 1 },
@@ -346,7 +347,7 @@ class ControllerPanel {
     }
     this.graph.figure.hidden = false;
     this.tf.innerHTML = info.tf.mathml;
-    this.coeffs.textContent = coeffText(info.tf) + (info.sample_time ? `, sample time ${fmt(info.sample_time)} s` : "");
+    this.coeffs.textContent = coeffText(info.tf) + (info.sample_time ? `, sample time ${fmt(info.sample_time)} ${timeUnit()}` : "");
     const list = (a) => (a.length ? a.map(complexText).join(", ") : "none");
     this.pz.textContent = `Poles: ${list(info.tf.poles)}. Zeros: ${list(info.tf.zeros)}.`;
     this.graph.draw(poleZeroTraces(info.tf.poles, info.tf.zeros, color), baseLayout("Re", "Im"));

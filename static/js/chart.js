@@ -10,6 +10,7 @@
 // student typed limits (per pane; empty = automatic).
 
 import { loopColumns, variables } from "./util.js";
+import { timeUnit } from "./units.js";
 
 const MAX_ROWS = 20000; // rows kept in the page; older traces come back from the server (history)
 const REDRAW_MS = 100;
@@ -413,10 +414,10 @@ export class Chart {
       hoversubplots: "axis",
       dragmode: false,
       xaxis: {
-        title: { text: "t (s)" }, type: "linear", range: [x0, x1], anchor: stacked[stacked.length - 1].axis, gridcolor: "#e8edf3",
+        title: { text: `t (${timeUnit()})` }, type: "linear", range: [x0, x1], anchor: stacked[stacked.length - 1].axis, gridcolor: "#e8edf3",
         fixedrange: true, showspikes: true, spikemode: "across", spikesnap: "cursor", spikethickness: 1,
         spikecolor: "#44536a", spikedash: "solid", hoverformat: ".3f",
-        unifiedhovertitle: { text: "t = %{x:.3f} s" },
+        unifiedhovertitle: { text: `t = %{x:.3f} ${timeUnit()}` },
       },
       shapes: this.cursor === null ? [] : [{
         type: "line", xref: "x", yref: "paper", x0: this.cursor, x1: this.cursor, y0: 0, y1: 1,
@@ -580,7 +581,7 @@ export class Chart {
       return;
     }
     const values = this.valuesAt(t);
-    const head = `${this.hoverT !== null ? "At" : "Cursor at"} t = ${t.toFixed(3)} s`;
+    const head = `${this.hoverT !== null ? "At" : "Cursor at"} t = ${t.toFixed(3)} ${timeUnit()}`;
     if (!values) {
       this.readout.textContent = `${head}: no recorded values there`;
       return;

@@ -141,7 +141,8 @@ export class Controls {
     // may change its variables or parameters), not only when another one is chosen.
     const plantKey = plant && JSON.stringify([state.plant, plant.parameters.map((p) => p.name),
       (plant.inputs ?? []).map((v) => v.name), (plant.outputs ?? []).map((v) => v.name)]);
-    const ctrlKey = ctrl && JSON.stringify([state.controller, ctrl.parameters.map((p) => p.name)]);
+    // ... and when a unit changes (a time parameter follows the plant's unit of time).
+    const ctrlKey = ctrl && JSON.stringify([state.controller, ctrl.parameters.map((p) => [p.name, p.unit])]);
     if ((plant && this.built.plant !== state.plant) || (ctrl && this.built.controller !== state.controller)) {
       this.resetAction(); // a tuning result or failure of another plant or controller is stale
     }

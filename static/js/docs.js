@@ -2,6 +2,7 @@
 // server) and the current controller's transfer function, updated with every state.
 
 import { byName, el, fmt } from "./util.js";
+import { timeUnit } from "./units.js";
 
 const $ = (id) => document.getElementById(id);
 
@@ -85,7 +86,7 @@ function showTransferFunction(state) {
       el("span", { class: "frac" }, el("span", { class: "num", text: poly(tf.num, v) }), el("span", { class: "den", text: poly(tf.den, v) })));
     const coeffs = el("p", { class: "coeffs" },
       `num = [${tf.num.map((c) => fmt(c, 6)).join(", ")}], den = [${tf.den.map((c) => fmt(c, 6)).join(", ")}]`,
-      tf.dt ? `, sample time ${fmt(tf.dt)} s` : "");
+      tf.dt ? `, sample time ${fmt(tf.dt)} ${timeUnit()}` : "");
     return el("div", {}, box, coeffs);
   });
   root.replaceChildren(...rows);

@@ -16,6 +16,7 @@ import { applyLab, lockSetpointHandles, showCheckSpecs, showChecks } from "./lab
 import { initLecture } from "./lecture.js";
 import { initPresentation } from "./present.js";
 import { PredictionOverlay } from "./prediction.js";
+import { setTimeUnit } from "./units.js";
 
 const status = new Status();
 const link = connect({ onStatus: (s) => status.connection(s), onReplaced: showReplaced });
@@ -72,10 +73,14 @@ initTabs(document.querySelector('[role="tablist"]'), (id) => {
  */
 function builtCatalog(catalog, state) {
   const merge = (list, name, info) => list.map((m) => (m.name === name && info ? { ...m, ...info } : m));
+  // A controller's time parameters (unit "s": Ti, Td, a sample time) are in the plant's unit
+  // of time, which is the engine's (minutes for the CSTR).
+  const unit = state.plant_info?.time_unit ?? "s";
+  const inTime = (c) => (unit === "s" ? c : { ...c, parameters: (c.parameters ?? []).map((p) => (p.unit === "s" ? { ...p, unit } : p)) });
   return {
     ...catalog,
     plants: merge(catalog.plants, state.plant, state.plant_info),
-    controllers: merge(catalog.controllers, state.controller, state.controller_info),
+    controllers: merge(catalog.controllers, state.controller, state.controller_info).map(inTime),
   };
 }
 
@@ -85,6 +90,10 @@ function applyState(state) {
   if (!app.catalog) return;
   const catalog = builtCatalog(app.catalog, state);
   const plant = byName(catalog.plants)[state.plant];
+  if (setTimeUnit(state.plant_info?.time_unit ?? plant?.time_unit)) {
+    app.chart.dirty = true;
+    status.time(state.t ?? 0);
+  }
   if (app.epoch !== null && state.epoch !== undefined && state.epoch !== app.epoch) {
     app.chart.reset();
     app.animation.resetValues();

@@ -3,6 +3,7 @@
 
 import { byName, el, fmt, loopColumns, throttle, variables } from "./util.js";
 import { guardErase } from "./confirm.js";
+import { timeUnit, timeWord } from "./units.js";
 
 const $ = (id) => document.getElementById(id);
 const GEN_FIELDS = ["amplitude", "offset", "period", "duty", "start"];
@@ -17,7 +18,7 @@ export class SimulationTab {
     $("run-button").addEventListener("click", () => app.send({ type: this.running ? "stop" : "run" }));
     $("clear-button").addEventListener("click", () => guardErase(app, {
       title: "Clear the recorded run?",
-      text: `Clear erases the ${fmt(this.t)} s recorded so far and restarts at t = 0. Export it first to keep it.`,
+      text: `Clear erases the ${fmt(this.t)} ${timeUnit()} recorded so far and restarts at t = 0. Export it first to keep it.`,
       verb: "Clear",
       done: "Cleared: a new record starts at t = 0",
       erase: () => {
@@ -123,13 +124,13 @@ export class SimulationTab {
       // A number box gives "" for text it cannot read ("abc"): keep the old value and say so.
       if (box.value.trim() === "" || !Number.isFinite(Number(box.value))) {
         box.value = fmt(old, 6);
-        return { problem: `${label}: not a number; kept ${fmt(old, 6)} s` };
+        return { problem: `${label}: not a number; kept ${fmt(old, 6)} ${timeUnit()}` };
       }
       const v = Number(box.value);
       if (Math.abs(v) > T_LIMIT) {
         const kept = Math.sign(v) * T_LIMIT;
         box.value = fmt(Math.max(0, kept), 6);
-        return { value: Math.max(0, kept), problem: `${label}: the time axis is limited to 0 … ${fmt(T_LIMIT)} s; set to ${fmt(Math.max(0, kept))} s` };
+        return { value: Math.max(0, kept), problem: `${label}: the time axis is limited to 0 … ${fmt(T_LIMIT)} ${timeUnit()}; set to ${fmt(Math.max(0, kept))} ${timeUnit()}` };
       }
       if (v < 0) {
         box.value = "0";
@@ -242,7 +243,7 @@ export class SimulationTab {
     }
     this.lookingBack = true;
     slider.value = String(Math.min(max, this.t));
-    $("lookback-value").textContent = `${fmt(min)} – ${fmt(max)} s`;
+    $("lookback-value").textContent = `${fmt(min)} – ${fmt(max)} ${timeUnit()}`;
     slider.setAttribute("aria-valuetext", `${fmt(min)} to ${fmt(max)} seconds`);
     // The page keeps the last rows only: older ones come from the server's record.
     if (min < chart.firstT() - 1e-9) this.requestHistory(min, max);
@@ -271,7 +272,7 @@ export class SimulationTab {
     const text = await file.text();
     await guardErase(this.app, {
       title: "Replay a run file?",
-      text: `The replay of ${file.name} starts a new record at its own start, and the ${fmt(this.t)} s recorded so far are erased. Export them first to keep them.`,
+      text: `The replay of ${file.name} starts a new record at its own start, and the ${fmt(this.t)} ${timeUnit()} recorded so far are erased. Export them first to keep them.`,
       verb: "Replay",
       done: `Replaying ${file.name}`,
       erase: async () => {
@@ -294,7 +295,7 @@ export class SimulationTab {
     const box = $("replay-status");
     const r = state.replay;
     box.hidden = !r;
-    if (r) box.textContent = `Replaying ${r.name}: ${r.applied} of ${r.events} changes made; it ends at t = ${fmt(r.t_end)} s. Change anything to take over from here.`;
+    if (r) box.textContent = `Replaying ${r.name}: ${r.applied} of ${r.events} changes made; it ends at t = ${fmt(r.t_end)} ${timeUnit()}. Change anything to take over from here.`;
     // A run file is replayed in the free lab only (the server refuses it in a lab).
     const free = this.app.lab?.free !== false;
     $("replay-button").hidden = !free;
@@ -423,9 +424,9 @@ export class SimulationTab {
       const text = $(`gen-${f}`).value.trim();
       const v = Number(text);
       if (text === "" || !Number.isFinite(v)) out[f] = `${f}: must be a finite number`;
-      else if (f === "period" && !(v > 0)) out[f] = "period: must be positive (seconds)";
+      else if (f === "period" && !(v > 0)) out[f] = `period: must be positive (${timeWord()})`;
       else if (f === "duty" && (v < 0 || v > 1)) out[f] = "duty: must lie in [0, 1]";
-      else if (f === "start" && Math.abs(v) > T_LIMIT) out[f] = `start: at most ${fmt(T_LIMIT)} s`;
+      else if (f === "start" && Math.abs(v) > T_LIMIT) out[f] = `start: at most ${fmt(T_LIMIT)} ${timeUnit()}`;
     }
     return out;
   }

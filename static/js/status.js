@@ -1,6 +1,8 @@
 // The status line: simulated time, running or stopped, open or closed loop, connection, and the
 // last error or notice (role="status" is polite; errors also go to the role="alert" line).
 
+import { timeUnit } from "./units.js";
+
 const $ = (id) => document.getElementById(id);
 
 export class Status {
@@ -13,7 +15,7 @@ export class Status {
     const now = performance.now();
     if (now - this.lastTimeText < 500 && t !== 0) return;
     this.lastTimeText = now;
-    $("status-time").textContent = `t = ${Number(t).toFixed(2)} s`;
+    $("status-time").textContent = `t = ${Number(t).toFixed(2)} ${timeUnit()}`;
   }
 
   running(on) {
