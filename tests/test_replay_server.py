@@ -91,3 +91,29 @@ def test_a_bad_run_file_is_refused_in_plain_words(live_server, lab, body, says):
     player = lab(live_server)
     status, answer = _post(f"{live_server}/api/sessions/{player.session}/replay", body)
     assert status == 422 and says in answer["detail"]
+
+
+def test_a_run_with_a_plant_swap_and_a_clear_replays_to_the_same_export(live_server, lab):
+    c = lab(live_server)
+    c.request({"type": "set_speed", "factor": 4})
+    c.request({"type": "run"})
+    time.sleep(0.5)
+    c.request({"type": "set_plant", "name": "fopdt"}, timeout=60)
+    c.request({"type": "set_params", "target": "plant", "values": {"theta": 0.3, "tau": 1.0}},
+              timeout=60)
+    c.request({"type": "set_mode", "mode": "auto"}, timeout=60)
+    c.request({"type": "set_signal", "target": "setpoint:y",
+               "signal": {"kind": "step", "amplitude": 1.0, "start": 0.2}})
+    time.sleep(1.0)
+    c.request({"type": "clear"})
+    time.sleep(0.8)
+    c.request({"type": "stop"})
+    base = f"{live_server}/api/sessions/{c.session}/export"
+    export, run = _get(base + "?format=csv"), _get(base + "?format=run")
+    assert "plant" in [e["kind"] for e in json.loads(run)["events"]]
+    player = lab(live_server)
+    assert _post(f"{live_server}/api/sessions/{player.session}/replay", run)[0] == 200
+    assert player.wait("stopped", timeout=90)["reason"] == "replayed"
+    again = _get(f"{live_server}/api/sessions/{player.session}/export?format=csv")
+    assert "# plant: fopdt" in again
+    assert _rows(again) == _rows(export) and len(_rows(export)) > 50
