@@ -117,3 +117,28 @@ def test_a_run_with_a_plant_swap_and_a_clear_replays_to_the_same_export(live_ser
     again = _get(f"{live_server}/api/sessions/{player.session}/export?format=csv")
     assert "# plant: fopdt" in again
     assert _rows(again) == _rows(export) and len(_rows(export)) > 50
+
+
+def test_an_mpc_run_whose_samples_were_computed_in_workers_replays_exactly(live_server, lab):
+    """The server computes the MPC's samples in worker threads while changes arrive; the
+    replay computes them in line, in the recorded order, and gets the same samples."""
+    c = lab(live_server)
+    c.request({"type": "set_plant", "name": "two_tanks"}, timeout=90)
+    c.request({"type": "set_controller", "name": "mpc"}, timeout=120)
+    c.request({"type": "set_mode", "mode": "auto"}, timeout=120)
+    c.request({"type": "set_speed", "factor": 5})
+    c.request({"type": "set_signal", "target": "setpoint:h1",
+               "signal": {"kind": "step", "amplitude": 0.3, "start": 1.0}})
+    c.request({"type": "run"})
+    time.sleep(1.5)
+    c.request({"type": "set_params", "target": "controller", "values": {"Q_h1": 3.0}})
+    time.sleep(1.5)
+    c.request({"type": "stop"})
+    base = f"{live_server}/api/sessions/{c.session}/export"
+    export, run = _get(base + "?format=csv"), _get(base + "?format=run")
+    player = lab(live_server)
+    assert _post(f"{live_server}/api/sessions/{player.session}/replay", run)[0] == 200
+    assert player.wait("stopped", timeout=120)["reason"] == "replayed"
+    again = _get(f"{live_server}/api/sessions/{player.session}/export?format=csv")
+    assert "# controller: mpc" in again
+    assert _rows(again) == _rows(export) and len(_rows(export)) > 500
