@@ -4,7 +4,8 @@
 // where it is dropped (the plant's malfunction "carried to (fx, fy)"); the form above the arena
 // does the same from the keyboard, and starts the other malfunctions. "Draw path", then a
 // closed stroke on the arena, gives the flocking law a drawn path (its 13 waypoints, also in
-// the Controller tab's form). Below it, the distances of robots 1-3's pairs (or 1-5's, or the
+// the Controller tab's form). Obstacles are dragged too, or placed from their form; with
+// "Drag offsets" pressed a dragged robot's formation offset moves instead. Below it, the distances of robots 1-3's pairs (or 1-5's, or the
 // closest pair) over the last 10 s with the flocking law's r and R lines, as the seed's
 // Figures 5-6 to 5-8 draw them. Styled inline (no page CSS needed) with
 // thick strokes and large text for a projector. Loaded by static/js/animation.js.
@@ -49,6 +50,17 @@ export default function create(root, ctx) {
     const on = drawBtn.getAttribute("aria-pressed") !== "true";
     drawBtn.setAttribute("aria-pressed", String(on));
     el.style.cursor = on ? "crosshair" : "";
+  });
+  // With it pressed, dragging a robot (or its reference mark) moves its place in the
+  // formation instead of carrying it: its offset (the Controller tab's δ fields by keyboard).
+  const offsetBtn = document.createElement("button");
+  offsetBtn.type = "button";
+  offsetBtn.textContent = "Drag offsets";
+  offsetBtn.setAttribute("aria-pressed", "false");
+  offsetBtn.title = "Then drag a robot to where its reference should be: its formation offset follows";
+  bar.append(offsetBtn);
+  offsetBtn.addEventListener("click", () => {
+    offsetBtn.setAttribute("aria-pressed", String(offsetBtn.getAttribute("aria-pressed") !== "true"));
   });
   const trailLabel = document.createElement("label");
   const trailSel = document.createElement("select");
@@ -104,6 +116,47 @@ export default function create(root, ctx) {
     faultRobot.setCustomValidity("");
     malfunction(robot, Number(faultKind.value), Math.max(0, Number(faultFor.value) || 0),
       Number(carryX.value), Number(carryY.value));
+  });
+
+  // -- obstacles, placed from a form (the keyboard equivalent of dragging one) -------------
+  const obstBar = document.createElement("div");
+  obstBar.style.cssText = faultBar.style.cssText;
+  wrap.append(obstBar);
+  const obstField = (label, node) => {
+    const l = document.createElement("label");
+    l.append(`${label} `, node);
+    obstBar.append(l);
+    return node;
+  };
+  const obstSel = obstField("Obstacle", document.createElement("select"));
+  [1, 2, 3].forEach((k) => obstSel.append(new Option(String(k), String(k))));
+  const obstX = obstField("obstacle x", num(3, -100, 0.1));
+  const obstY = obstField("obstacle y", num(2, -100, 0.1));
+  const obstR = obstField("obstacle radius", num(0.3, 0, 0.05));
+  const obstGo = document.createElement("button");
+  obstGo.type = "button";
+  obstGo.textContent = "Place obstacle";
+  obstBar.append(obstGo);
+  /** Obstacle k's centre (and radius) become constant signals: where it was dropped. */
+  function placeObstacle(k, x, y, rad) {
+    const send = (c, v) => window.VCL?.send({ type: "set_signal", target: `disturbance:o${k}_${c}`,
+      signal: { kind: "constant", offset: Number(v.toFixed(3)) } });
+    send("x", x);
+    send("y", y);
+    if (rad !== undefined) send("r", rad);
+  }
+  obstGo.addEventListener("click", () => {
+    const rad = Number(obstR.value);
+    if (!(rad >= 0)) { obstR.setCustomValidity("a radius of 0 or more (0: no obstacle)"); obstR.reportValidity(); return; }
+    obstR.setCustomValidity("");
+    placeObstacle(Number(obstSel.value), Number(obstX.value), Number(obstY.value), rad);
+  });
+  obstSel.addEventListener("change", () => {
+    const k = obstSel.value;
+    for (const [box, c] of [[obstX, "x"], [obstY, "y"], [obstR, "r"]]) {
+      const v = last.values[`o${k}_${c}`];
+      if (Number.isFinite(v)) box.value = String(Number(v.toFixed(3)));
+    }
   });
 
   // -- the arena ---------------------------------------------------------------------------
@@ -229,6 +282,7 @@ export default function create(root, ctx) {
   const robots = [];
   const trails = new Map(); // robot -> [[t, x, y], ...]
   let last = { values: {}, state: null };
+  let lastRef = null; // the formation's frame where the references were last drawn (a drag's)
 
   function layout(state) {
     const p = state.plant_params ?? {};
@@ -255,7 +309,8 @@ export default function create(root, ctx) {
       gZones.append(zoneR, zoner);
       const trail = svg("polyline", { fill: "none", stroke: color, "stroke-width": 2, "stroke-opacity": 0.45 });
       gTrails.append(trail);
-      const ref = svg("path", { stroke: color, "stroke-width": 2.5, fill: "none" });
+      const ref = svg("path", { class: "reference", "data-robot": i, stroke: color, "stroke-width": 2.5, fill: "none", style: "cursor:move;pointer-events:stroke" });
+      ref.addEventListener("pointerdown", (ev) => startDrag(ev, { offset: i }));
       gRefs.append(ref);
       const body = svg("g", { class: "robot", "data-robot": i, style: "cursor:grab" });
       body.addEventListener("pointerdown", (ev) => startDrag(ev, i));
@@ -280,12 +335,15 @@ export default function create(root, ctx) {
     const pt = new DOMPoint(clientX, clientY).matrixTransform(m.inverse());
     return [(pt.x - pad) / s, H - (pt.y - pad) / s];
   }
-  function startDrag(ev, i) {
+  /** `what`: a robot's number (it is carried), {obstacle: k} or {offset: i} (robot i's
+   * formation offset, from its reference mark). */
+  function startDrag(ev, what) {
     if (drawBtn.getAttribute("aria-pressed") === "true") return; // drawing a path over it
     ev.preventDefault();
     ev.stopPropagation();
     el.setPointerCapture?.(ev.pointerId);
-    dragging = { i, at: toArena(ev.clientX, ev.clientY) };
+    if (typeof what === "number" && offsetBtn.getAttribute("aria-pressed") === "true") what = { offset: what };
+    dragging = { i: what, at: toArena(ev.clientX, ev.clientY) };
     ghost.style.display = "";
     moveGhost();
   }
@@ -354,6 +412,22 @@ export default function create(root, ctx) {
     const { i, at } = dragging;
     dragging = null;
     ghost.style.display = "none";
+    if (ev.type === "pointerup" && at && typeof i === "object") {
+      if (i.obstacle) {
+        placeObstacle(i.obstacle, at[0], at[1]);
+        obstSel.value = String(i.obstacle);
+        obstX.value = at[0].toFixed(2);
+        obstY.value = at[1].toFixed(2);
+      } else if (i.offset && lastRef) {
+        // The offset whose reference lands at the drop: D = at - P, turned back by the frame.
+        const { P, theta, rotating } = lastRef;
+        const D = [at[0] - P[0], at[1] - P[1]];
+        const ct = rotating ? Math.cos(theta) : 1, st = rotating ? Math.sin(theta) : 0;
+        const d1 = D[0] * ct + D[1] * st, d2 = -D[0] * st + D[1] * ct;
+        ctx.setParams?.("controller", { [`d1_${i.offset}`]: Number(d1.toFixed(3)), [`d2_${i.offset}`]: Number(d2.toFixed(3)) });
+      }
+      return;
+    }
     if (ev.type === "pointerup" && at) {
       // Carried for a second at 5 1/s (the plant's default carry rate): within 1 % of the drop.
       malfunction(i, 3, 1.0, Number(at[0].toFixed(3)), Number(at[1].toFixed(3)));
@@ -418,6 +492,7 @@ export default function create(root, ctx) {
       const period = TAU / Math.max(Math.abs(c.omega), 1e-3);
       for (let k = 0; k <= 96; k++) path.push(leader(c, t + (period * k) / 96).P);
     }
+    lastRef = { P, theta, rotating: c.formation === 1 };
     return { refs, P, path: path.map(([x, y]) => [x + shift[0], y + shift[1]]), c };
   }
 
@@ -510,7 +585,9 @@ export default function create(root, ctx) {
     for (let k = 1; k <= 3; k++) {
       const rad = values[`o${k}_r`];
       if (!(rad > 0)) continue;
-      gObst.append(svg("circle", { class: "obstacle", cx: X(values[`o${k}_x`]), cy: Y(values[`o${k}_y`]), r: rad * s, fill: "#7f8a99", "fill-opacity": 0.55, stroke: "#3f4957", "stroke-width": 2 }));
+      const disc = svg("circle", { class: "obstacle", "data-obstacle": k, cx: X(values[`o${k}_x`]), cy: Y(values[`o${k}_y`]), r: rad * s, fill: "#7f8a99", "fill-opacity": 0.55, stroke: "#3f4957", "stroke-width": 2, style: "cursor:grab" });
+      disc.addEventListener("pointerdown", (ev) => startDrag(ev, { obstacle: k }));
+      gObst.append(disc);
     }
     // references and the leader's path
     const ref = references(values, state);
@@ -525,7 +602,7 @@ export default function create(root, ctx) {
       robots.forEach((rb, k) => {
         const [x, y] = pos[k];
         const [qx, qy] = ref.refs[k];
-        const e = 7;
+        const e = 9;
         rb.ref.setAttribute("d", showRefs.checked ? `M${X(qx) - e} ${Y(qy) - e} L${X(qx) + e} ${Y(qy) + e} M${X(qx) - e} ${Y(qy) + e} L${X(qx) + e} ${Y(qy) - e}` : "");
         if (Number.isFinite(x)) { sum += (x - qx) ** 2 + (y - qy) ** 2; m += 1; }
       });

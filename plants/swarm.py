@@ -33,7 +33,10 @@ commanded values; the derived output $n_{sat}$ counts the robots being clipped).
 **Obstacles.** Three circular obstacles, each given by its centre and radius as disturbances
 $o_{k,x}, o_{k,y}, o_{k,r}$ (a radius of 0: no obstacle). They are signals: a constant places an
 obstacle, a sine moves it. Robots pass through them (nothing physical stops them); the
-controller sees them and may steer around, and $n_{hit}$ counts the robots inside one.
+controller sees them and may steer around, and $n_{hit}$ counts the robots inside one. On the
+arena an obstacle is dragged to a new place, or placed from the form under it (**Obstacle**,
+**obstacle x**, **obstacle y**, **obstacle radius**, **Place obstacle**): either makes its
+signals constants there.
 
 **Malfunction.** Robot number **fault robot** (0: none) disobeys its inputs from **fault start**
 for **fault for** seconds: it stops, spins at **fault ω**, drives straight on at **fault v**, or is
@@ -52,6 +55,11 @@ number of pairs closer than the collision distance $d_{col}$ ($n_{col}$), the ce
 $(\bar x_1, \bar x_2)$ and the spread (RMS distance from the centroid), the largest speed and
 turn rate commanded ($|v_1|_{max}$, $|v_2|_{max}$), $n_{sat}$ and $n_{hit}$. The centroid is
 also an output (a controller may be given set points for it).
+
+**Formation offsets.** With **Drag offsets** pressed, dragging a robot on the arena moves its
+place in the flocking law's formation instead of carrying it: its offsets $\delta_{1i},
+\delta_{2i}$ become those whose reference lies at the drop (the Controller tab's δ fields are
+the keyboard equivalent).
 
 **Arena.** Below the arena, **Distances** plots the distances between robots 1-3 (Figures
 5-6 to 5-8 of the seed; or robots 1-5, or the closest pair $d_{min}$) over the last 10 s of

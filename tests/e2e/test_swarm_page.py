@@ -254,3 +254,72 @@ def test_the_pair_distance_plot_with_the_r_and_R_lines(lab_page):
     label = page.locator("svg.swarm-distances").get_attribute("aria-label")
     assert "r = 0.3 m, R = 0.6 m" in label
     assert not [e for e in rec.errors if "favicon" not in e], rec.errors
+
+
+TO_PX = """([x, y]) => { const el = document.querySelector('svg.swarm');
+    const s = 640 / 6; const p = new DOMPoint(14 + x * s, 14 + (4 - y) * s)
+    .matrixTransform(el.getScreenCTM()); return [p.x, p.y]; }"""
+
+
+def _drag(page, locator, to) -> None:
+    box = locator.bounding_box()
+    page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+    page.mouse.down()
+    page.mouse.move(*page.evaluate(TO_PX, list(to)), steps=5)
+    page.mouse.up()
+
+
+def test_obstacles_and_offsets_placed_from_the_form_and_dragged(lab_page):
+    """An obstacle placed from the keyboard form, then dragged: its centre becomes constant
+    signals at the drop; robot 2's reference mark dragged: its offset becomes the one whose
+    reference (the circle's point plus the offset turned by robot 1's heading) is the drop."""
+    page, rec = lab_page
+    _swarm_under_flocking(page)
+    page.get_by_role("combobox", name="Obstacle", exact=True).select_option("2")
+    for name, value in (("obstacle x", "4"), ("obstacle y", "1.5"), ("obstacle radius", "0.4")):
+        page.get_by_role("spinbutton", name=name, exact=True).fill(value)
+    place = button(page, "Place obstacle")
+    place.focus()
+    page.keyboard.press("Enter")
+
+    def signal(name):
+        return page.evaluate(f"() => window.VCL.app.state.signals['disturbance:{name}']")
+
+    wait_until(lambda: (signal("o2_r") or {}).get("offset") == 0.4, what="obstacle 2 placed")
+    assert signal("o2_x")["offset"] == 4 and signal("o2_y")["offset"] == 1.5
+    assert signal("o2_x")["kind"] == "constant"
+    button(page, "Auto").click()
+    button(page, "Run").click()
+    page.wait_for_function("() => (window.VCL.app.animation.values.t ?? 0) > 0.5",
+                           timeout=120000)
+    button(page, "Stop").click()
+    page.wait_for_function("() => !window.VCL.app.state.running")
+    disc = page.locator('svg.swarm circle.obstacle[data-obstacle="2"]')
+    disc.wait_for(timeout=10000)
+    _drag(page, disc, (5.0, 3.0))
+    wait_until(lambda: abs(signal("o2_x")["offset"] - 5.0) < 0.02
+               and abs(signal("o2_y")["offset"] - 3.0) < 0.02, timeout=30,
+               what="obstacle 2 dragged")
+    assert signal("o2_r")["offset"] == 0.4  # the drag moves it, its size stays
+
+    v = page.evaluate("() => Object.assign({}, window.VCL.app.animation.values)")
+    c = state(page, "controller_params")
+    # A robot sits on its reference once in formation: "Drag offsets" makes dragging it move
+    # its place in the formation instead of carrying it.
+    button(page, "Drag offsets").click()
+    assert button(page, "Drag offsets").get_attribute("aria-pressed") == "true"
+    _drag(page, page.locator('svg.swarm g.robot[data-robot="2"] circle'), (1.5, 1.0))
+    wait_until(lambda: state(page, "controller_params.d1_2") != c["d1_2"], timeout=30,
+               what="robot 2's offset changed")
+    got = state(page, "controller_params")
+    # The reference the page drew: the circle's point at t (shifted by the centroid's set
+    # points), plus the offset turned by robot 1's heading (frame 1, rotating formation).
+    ph = c["omega"] * v["t"] + c["phase"]
+    P = np.array([c["c1"] + c["A"] * np.cos(ph) + v.get("r_cx", 0),
+                  c["c2"] + c["A"] * np.sin(ph) + v.get("r_cy", 0)])
+    th = v["x3_1"]
+    rot = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    ref = P + rot @ np.array([got["d1_2"], got["d2_2"]])
+    assert ref == pytest.approx([1.5, 1.0], abs=0.02)
+    assert state(page, "plant_params.fault_robot") == 0  # robot 2 was not carried
+    assert not [e for e in rec.errors if "favicon" not in e], rec.errors
