@@ -21,6 +21,7 @@ interface.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import casadi as ca
@@ -68,7 +69,7 @@ class Bounds:
                     or any(self.kinds))
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)  # not frozen: a frozen one's __init__ costs microseconds a sample
 class Solution:
     U: np.ndarray
     ok: bool
@@ -372,7 +373,7 @@ class _DAQP:
         else:
             self.model.update(f=f, bupper=hi, blower=lo)
         x, _, flag, info = self.model.solve()
-        if flag < 1 or not np.isfinite(x).all():
+        if flag < 1 or not math.isfinite(x.sum()):  # (one number: a NaN or inf spreads)
             self.model = None  # the next sample starts afresh
             why = qp.infeasible(u1, b)
             if why:
