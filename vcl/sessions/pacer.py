@@ -141,7 +141,9 @@ class Pacer:
         period = s.sim.settings.period_steps
         parts: list[np.ndarray] = []
         start = time.perf_counter()
-        while n > 0 and self.halt is None:
+        # A Stop that came while a sample computed (the loop served it meanwhile) ends the
+        # tick: the run must not go on past what the page was told when it stopped.
+        while n > 0 and self.halt is None and s.running:
             k = self._cap(min(n, period))
             if k == 0:
                 break  # a replayed change is due: it applies at the next tick
@@ -214,7 +216,7 @@ class Pacer:
             if not s.sim.controller.sampled or s.sim.mode != "auto":
                 return s.sim.advance(n)
             start, end, epoch = s.sim.k, s.sim.k + n, s.epoch
-            while s.sim.k < end and self.halt is None and not s.closed:
+            while s.sim.k < end and self.halt is None and not s.closed and s.running:
                 if s.epoch != epoch or s.sim.k < start:
                     break  # a Clear (or a new plant) while a sample computed: a new run
                 if s.sim.sample_due():
