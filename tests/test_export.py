@@ -154,3 +154,17 @@ def test_changes_made_during_the_run_are_listed_with_their_times():
     assert np.all(r[t < 1.0] == 2.0)
     sim.clear()
     assert "# at t = " not in to_csv(sim)
+
+
+def test_a_plant_in_minutes_exports_its_times_in_minutes():
+    """The CSTR's time is in minutes (Plant.time_unit): the time column, the solver's step and
+    a controller's time parameters say min; the DC motor's say s (above)."""
+    reg = Registry.discover(entry_points=False)
+    s = Simulation(reg.plant("cstr")(), reg.controller("pid")())
+    s.advance(100)
+    comments, _ = split(to_csv(s, now=NOW))
+    text = "\n".join(comments)
+    assert "# column t: t [min], colour #000000, Time" in comments
+    assert "fixed step dt = 0.001 min, one sample every 10 steps (0.01 min)" in text
+    assert "# controller parameter: tau_i = 1 min" in text
+    assert "# plant parameter: F0 = 0.1 m³/min" in text

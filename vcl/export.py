@@ -28,8 +28,8 @@ def column_info(sim: Simulation, columns: list[str] | None = None) -> list[dict[
     The set point ``r`` and error ``e`` of a loop take the unit of its process variable.
     """
     by_name: dict[str, dict[str, str]] = {
-        "t": {"name": "t", "label": "t", "unit": "s", "color": "#000000", "role": "time",
-              "description": "Time"}
+        "t": {"name": "t", "label": "t", "unit": sim.plant.time_unit, "color": "#000000",
+              "role": "time", "description": "Time"}  # in the plant's unit (the CSTR: min)
     }
     p = sim.plant
     # The plant's variables, then what a sampled controller records (an MPC's estimates).
@@ -73,7 +73,9 @@ def header_lines(sim: Simulation, now: datetime | None = None,
     for where, decl, values in (("plant", p.parameters, p.params),
                                 ("controller", c.parameters, c.params)):
         for par in decl:
-            unit = f" {par.unit}" if par.unit else ""
+            # A controller's time parameters are in the plant's unit of time (as on the page).
+            u = p.time_unit if where == "controller" and par.unit == "s" else par.unit
+            unit = f" {u}" if u else ""
             note = f" ({par.description})" if par.description else ""
             lines.append(f"# {where} parameter: {par.name} = {_num(values[par.name])}{unit}{note}")
     loop = "closed loop" if sim.mode == "auto" else "open loop"
@@ -92,13 +94,14 @@ def header_lines(sim: Simulation, now: datetime | None = None,
     for target, sig in sim.signals.items():
         lines.append(f"# signal {target}: {sig.describe()}")
     st = sim.settings
-    lines.append(f"# solver: {st.table.name}, fixed step dt = {_num(st.dt)} s, one sample every "
-                 f"{st.record_every} steps ({_num(st.dt * st.record_every)} s)")
+    tu = p.time_unit  # simulated time is in the plant's unit
+    lines.append(f"# solver: {st.table.name}, fixed step dt = {_num(st.dt)} {tu}, one sample "
+                 f"every {st.record_every} steps ({_num(st.dt * st.record_every)} {tu})")
     lines.append(f"# exported: {now.isoformat(timespec='seconds')}")
     if sim.events:
         # The values above are those at export time; the run may have started with others.
         lines.append("# changes during the run (the values above are those at export time):")
-        lines += [f"# at t = {_num(t)} s: {text}" for t, text in sim.events]
+        lines += [f"# at t = {_num(t)} {tu}: {text}" for t, text in sim.events]
     # The run as a run file (vcl.recording): `vcl replay` and the page replay an export too.
     lines.append(f"# {RUN_LINE}{run_file(sim, run_lab).model_dump_json()}")
     columns = sim.history.all_columns()
