@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import math
 import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -263,6 +264,10 @@ class Pacer:
         else:
             uc, took = timed()
         self.sampler.took(took, budget)
+        if sim.scripted_overruns is not None:
+            # A replayed run: its samples overrun where the recorded run's did, not where this
+            # machine's load makes them (vcl.recording).
+            took = math.inf if k in sim.scripted_overruns else 0.0
         # A change made meanwhile (a retuning keeps the controller) is dropped as well: the
         # sample is taken again after it, which is the order a replay of the run makes.
         if sim is s.sim and sim.controller is ctrl and sim.k == k and s.epoch == epoch \
