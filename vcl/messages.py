@@ -225,6 +225,8 @@ class SessionRow(_Out):
     student: str | None
     mode: Literal["manual", "auto"]
     t: float
+    #: The unit of ``t``: the session's plant's (`Plant.time_unit`).
+    time_unit: str = "s"
     running: bool
     connected: bool
     checks_met: int | None

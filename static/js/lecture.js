@@ -122,7 +122,7 @@ function showOverview(app, msg, broadcasting) {
     }
     const who = r.student || `Anonymous #${r.ref}`;
     const checks = r.checks_total ? ` · ${r.checks_met ?? 0}/${r.checks_total} checks met` : "";
-    li.querySelector(".class-text").textContent = `${who} · ${r.mode === "auto" ? "Auto" : "Manual"} · t = ${r.t.toFixed(1)} s${r.running ? "" : " (stopped)"}${checks}${r.connected ? "" : " · tab closed"}`;
+    li.querySelector(".class-text").textContent = `${who} · ${r.mode === "auto" ? "Auto" : "Manual"} · t = ${r.t.toFixed(1)} ${r.time_unit ?? "s"}${r.running ? "" : " (stopped)"}${checks}${r.connected ? "" : " · tab closed"}`;
     li.querySelector(".watch").textContent = `Watch ${who}`;
     const present = li.querySelector(".present");
     present.textContent = r.presented ? "Show my own run" : `Show ${who} to the class`;

@@ -151,7 +151,8 @@ def overview(session: Session) -> msgs.ClassOverview:
             continue
         rows.append(msgs.SessionRow(
             ref=other.tag.lstrip("#"), student=other.student, mode=other.sim.mode,
-            t=other.sim.t, running=other.running, connected=other.connected,
+            t=other.sim.t, time_unit=other.sim.plant.time_unit, running=other.running,
+            connected=other.connected,
             checks_met=other.checks_met, checks_total=len(other.lab.file.checks),
             presented=broadcast is not None and broadcast.session is other))
     return msgs.ClassOverview(lab=session.lab.name, sessions=rows)
