@@ -708,7 +708,7 @@ class Simulation:
         # Where a signal varies it may jump at a step's end: the last RK stage of that step
         # takes the value just before the jump (the next step's first, the value after).
         left = None
-        if varying.any():
+        if varying.any() and not all(s.continuous for s in self.signals.values()):
             ends = grid_t[prog.sub :: prog.sub]
             left = self._stage_inputs(ends[None, :], u_hold, left=True)[0].T
             if not np.isfinite(left).all():
