@@ -43,8 +43,8 @@ from .plant import Plant
 from .solvers import ButcherTable, explicit_rk_step
 from .workers import lower_priority
 
-__all__ = ["Evaluation", "Layout", "StepProgram", "compile_program", "chunk_shapes", "BLOW_UP", "PACKED_MAX",
-           "EXPAND_MAX"]
+__all__ = ["Evaluation", "Layout", "StepProgram", "compile_program", "chunk_shapes", "BLOW_UP",
+           "PACKED_MAX", "EXPAND_MAX"]
 
 #: A state beyond this magnitude counts as a diverging run.
 BLOW_UP = 1e9
