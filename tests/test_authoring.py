@@ -7,8 +7,10 @@ names (found by reading the file here, not by the checker's code).
 
 from __future__ import annotations
 
+import queue
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -94,13 +96,19 @@ def test_watch_checks_again_on_every_save(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "vcl.cli", "check", "--watch", "--steps",
                              "0", str(module)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True)
+    lines: queue.Queue[str] = queue.Queue()
+    # A reader thread, so that a watcher that prints nothing fails the test instead of hanging it.
+    threading.Thread(target=lambda: [lines.put(x) for x in proc.stdout], daemon=True).start()
     try:
         seen: list[str] = []
 
         def until(text: str, timeout: float = 120.0) -> None:
             deadline = time.monotonic() + timeout
-            while time.monotonic() < deadline:
-                line = proc.stdout.readline()
+            while (left := deadline - time.monotonic()) > 0:
+                try:
+                    line = lines.get(timeout=left)
+                except queue.Empty:
+                    break
                 seen.append(line)
                 if text in line:
                     return

@@ -345,8 +345,9 @@ def check_module(file: Path) -> tuple[list[type], list[Finding]]:
 
 
 def watch(paths: list[Path], report: object, interval: float = 0.5,
-          rounds: int | None = None) -> None:
-    """Call ``report()`` whenever a module file under ``paths`` changes (its size or time)."""
+          rounds: int | None = None, ready: object = None) -> None:
+    """Call ``report()`` whenever a module file under ``paths`` changes (its size or time);
+    ``ready()`` once the files as they are now are noted (a save after it is seen)."""
 
     def stamp() -> dict[Path, tuple[float, int]]:
         out = {}
@@ -360,6 +361,8 @@ def watch(paths: list[Path], report: object, interval: float = 0.5,
         return out
 
     last = stamp()
+    if ready is not None:
+        ready()  # type: ignore[operator]
     n = 0
     while rounds is None or n < rounds:
         time.sleep(interval)

@@ -88,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
         return status
     from ..authoring import watch
 
-    print("watching for changes (Ctrl-C ends)", file=sys.stderr)
-    watch(args.paths, lambda: _check_all(args.paths, args.steps, args.render))
+    # Said once the files are noted: a save made on seeing it is a change (a test saves then).
+    watch(args.paths, lambda: _check_all(args.paths, args.steps, args.render),
+          ready=lambda: print("watching for changes (Ctrl-C ends)", file=sys.stderr, flush=True))
     return status
