@@ -90,6 +90,16 @@ def test_bounds_are_respected_and_said():
     assert np.max(np.abs(np.diff(data[:, cols.index("F")]))) <= 0.002 + 1e-9
 
 
+def test_the_actuators_range_bounds_every_planned_move():
+    # The CSTR's coolant is liquid water (273.15 ... 373.15 K) and its valve opens to
+    # 0.25 m³/min (plants/cstr.py): umin/umax narrow that range, never widen it.
+    for given, lo, hi in (({}, [273.15, 0.0], [373.15, 0.25]),
+                          ({"umax_Tc": 310.0, "umin_F": -1.0}, [273.15, 0.0], [310.0, 0.25]),
+                          ({"umax_Tc": 500.0, "umin_Tc": 290.0}, [290.0, 0.0], [373.15, 0.25])):
+        b = cstr_loop(given).controller.bounds()
+        assert list(b.u_min) == lo and list(b.u_max) == hi, given
+
+
 def test_every_constrained_sample_of_a_closed_loop_is_scipys_bounded_least_squares():
     """daqp is warm-started from the last sample's active set: along a closed loop whose
     active bounds come and go, every sample's moves are those of scipy's lsq_linear (bvls) on

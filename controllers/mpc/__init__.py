@@ -26,6 +26,7 @@ __all__ = ["MPC"]
 NONE = 1e6  # a bound at or beyond ±1e6 is no bound
 _ONE = np.ones(1)
 
+
 ROW_NAMES = tuple(f"{v.row}: {v.method}, {v.state[:3]}. state, {v.output[:3]}. output, "
                   f"estimator {v.estimator}" for v in VARIANTS)
 SOLVER_NAMES = tuple(SOLVERS)
@@ -385,8 +386,12 @@ class MPC(Controller):
         def lim(v: float) -> float:
             return math.copysign(math.inf, v) if abs(v) >= NONE else v
 
-        return Bounds(np.array([lim(p[f"umin_{m}"]) for m in st.mvs]),
-                      np.array([lim(p[f"umax_{m}"]) for m in st.mvs]),
+        # The actuator's own range (`vcl.Variable.limits`: the CSTR's valve, its coolant) bounds
+        # every planned move too: the engine saturates the MV there whatever the law asks, so a
+        # plan beyond it would predict moves the plant never gets. umin/umax can only narrow it.
+        act = np.array(self.actuator_limits(), dtype=float).reshape(-1, 2)
+        return Bounds(np.maximum([lim(p[f"umin_{m}"]) for m in st.mvs], act[:, 0]),
+                      np.minimum([lim(p[f"umax_{m}"]) for m in st.mvs], act[:, 1]),
                       np.array([lim(p[f"dumax_{m}"]) for m in st.mvs]),
                       np.array([lim(p[f"ymin_{c}"]) for c in st.cvs]),
                       np.array([lim(p[f"ymax_{c}"]) for c in st.cvs]), rho=float(p["rho"]))
@@ -410,6 +415,14 @@ class MPC(Controller):
         self._bounded = b.any
         self._packed = QP.pack(b)
         self._qp_ready = self._qp_for(law, b) if b.any else None
+        # Bounds on the inputs only (the plant's actuator range, the common case): a sample
+        # whose unconstrained moves over the horizon, U = K T v, lie inside them needs no QP.
+        # [-U; U] <= [-u_min; u_max] is then one product and one comparison.
+        self._box = None
+        if b.any and not any(b.kinds):
+            KTv = law.K @ self._fast.T
+            self._box = (np.vstack([-KTv, KTv]), np.concatenate(
+                [-np.tile(b.u_min, law.Nc), np.tile(b.u_max, law.Nc)]), KTv.shape[0])
         self._seen = self.params
 
     def reset(self, sig: Signals) -> None:
@@ -465,6 +478,12 @@ class MPC(Controller):
         elif not self._bounded:
             u = F.KT @ v
             U = None
+            if self._notes:
+                self._notes = []
+        elif self._box is not None and bool(
+                ((s := self._box[0] @ v) <= self._box[1]).all()):  # a NaN is not inside
+            U = s[self._box[2]:]
+            u = U[:len(self.mv_idx)]
             if self._notes:
                 self._notes = []
         else:

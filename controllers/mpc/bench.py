@@ -44,7 +44,7 @@ class MPCBench:
 
 
 def _sample_us(params: dict[str, float], batches: int,
-               per: int) -> tuple[float, float, int]:
+               per: int, move: float = 0.05) -> tuple[float, float, int]:
     import numpy as np
 
     from vcl.engine import Simulation
@@ -58,14 +58,16 @@ def _sample_us(params: dict[str, float], batches: int,
     sim.advance(100)
     y = sim.controller_signals().y
     # A set point away from the state, so that the bounds are active while it is timed.
-    sim.set_signal("setpoint:c", Signal("constant", offset=float(y[0]) - 0.05))
-    sim.set_signal("setpoint:h", Signal("constant", offset=float(y[1]) + 0.05))
+    sim.set_signal("setpoint:c", Signal("constant", offset=float(y[0]) - move))
+    sim.set_signal("setpoint:h", Signal("constant", offset=float(y[1]) + move))
     sim.set_mode("auto")
     sim.advance(2500)
     ctrl = sim.controller
     sig = sim.sample_signals()
     ctrl.step(sig)
-    active = sum(len(n.split(";")) for n in ctrl.notes() if "bound" in n or "rate" in n)
+    # The sample's own note lists its active bounds ("t = ...: Tc at its lower bound at move
+    # 1; ..."); the standing note on the Analysis tab's unconstrained law is not one of them.
+    active = sum(len(n.split(";")) for n in ctrl.notes() if n.startswith("t = "))
     m = ctrl._m.copy()
     times, cpu = [], []
     for _ in range(batches):
@@ -83,7 +85,11 @@ def mpc_bench(replication: bool = True, workers: int | None = None, quick: bool 
               progress: Callable[[str], None] = lambda s: None) -> MPCBench:
     batches, per = (5, 200) if quick else (15, 1000)
     progress("mpc: unconstrained sample ...")
-    free, free_cpu, _ = _sample_us({}, batches, per)
+    # The reactor's own actuator range bounds every sample (its coolant is liquid water): a
+    # move of 0.05 asks for coolant below 273.15 K, so the unconstrained sample is timed on a
+    # move of 0.01, inside the range (no QP is then solved).
+    free, free_cpu, free_active = _sample_us({}, batches, per, move=0.01)
+    assert free_active == 0, "the unconstrained sample hit a bound"
     progress("mpc: constrained sample ...")
     boxed, boxed_cpu, active = _sample_us(BOXED, batches, per)
     progress("mpc: constrained sample with soft output bounds ...")
