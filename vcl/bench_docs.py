@@ -139,8 +139,25 @@ def _abuse(d: dict[str, Any]) -> str:
          "server RSS before -> peak"), rows)
 
 
+def _mpc(d: dict[str, Any]) -> str:
+    m = d["mpc"]
+    cpu = m.get("cpu_us") or [None] * 3
+    rows = [(what, f"{m[key]:.0f} µs", "-" if c is None else f"{c:.0f} µs", target)
+            for (what, key, target), c in zip((
+                ("one unconstrained sample", "unconstrained_us", "<= 20 µs"),
+                (f"one constrained sample ({m['active_bounds']} bounds active, "
+                 f"{m['solver']})", "constrained_us", "<= 100 µs"),
+                ("one sample with soft output bounds", "soft_outputs_us", ""),
+            ), cpu, strict=True)]
+    if m.get("replication_s") is not None:
+        rows.append((f"the 48 x 2 x 2 replication on {m['workers']} processes",
+                     f"{m['replication_s']:.1f} s", "", "< 2 min"))
+    return _stamp(d, "`vcl bench --mpc` (CSTR, Np = 12, Nc = 3)") + "\n\n" + _table(
+        ("figure", "median (wall clock)", "median (CPU)", "target"), rows)
+
+
 _RENDER: dict[str, Callable[[dict[str, Any]], str]] = {
-    "capacity": _capacity, "soak": _soak, "abuse": _abuse}
+    "capacity": _capacity, "soak": _soak, "abuse": _abuse, "mpc": _mpc}
 
 
 def render(name: str, folder: Path = FIGURES) -> str:
