@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from .registry import Registry
+from .registry import Registry, import_path
 
 __all__ = ["Finding", "check_path", "check_module", "module_files", "watch", "RUN_STEPS"]
 
@@ -159,23 +159,12 @@ def _import_finding(path: Path, message: str) -> Finding:
 def _load(reg: _Checking, path: Path) -> Finding | None:
     """Import ``path`` into ``reg`` (as `Registry.load_file`, keeping the exception)."""
     import hashlib
-    import importlib.util
 
     digest = hashlib.sha1(str(path.parent.resolve()).encode()).hexdigest()[:8]
     modname = f"vcl_check_{digest}.{path.stem}"
-    package = path.is_dir()
     try:
-        spec = importlib.util.spec_from_file_location(
-            modname, path / "__init__.py" if package else path,
-            submodule_search_locations=[str(path)] if package else None)
-        if spec is None or spec.loader is None:
-            raise ImportError("not a Python module")
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[modname] = module
-        spec.loader.exec_module(module)
+        module = import_path(path, modname)
     except (Exception, SystemExit) as exc:
-        for name in [n for n in sys.modules if n == modname or n.startswith(modname + ".")]:
-            sys.modules.pop(name, None)
         what = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
         if isinstance(exc, SyntaxError):
             what = f"a syntax error: {exc.msg}"

@@ -80,6 +80,29 @@ def register_file_loader(pattern: str, loader: Callable[[Registry, Path], None])
     FILE_LOADERS[pattern] = loader
 
 
+def import_path(path: Path, modname: str) -> ModuleType:
+    """Import the ``*.py`` file or package folder ``path`` afresh as ``modname``.
+
+    Whatever it raises (``SystemExit`` too: a plugin's ``sys.exit()`` must not stop a server)
+    is raised again after ``modname`` and its submodules are taken out of ``sys.modules``.
+    """
+    package = path.is_dir()
+    try:
+        spec = importlib.util.spec_from_file_location(
+            modname, path / "__init__.py" if package else path,
+            submodule_search_locations=[str(path)] if package else None)
+        if spec is None or spec.loader is None:
+            raise ImportError("not a Python module")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[modname] = module
+        spec.loader.exec_module(module)
+    except (Exception, SystemExit):
+        for name in [n for n in sys.modules if n == modname or n.startswith(modname + ".")]:
+            sys.modules.pop(name, None)
+        raise
+    return module
+
+
 def read_asset(module_file: str, suffix: str) -> str | None:
     """Text of the file beside a module with another suffix (``dc_motor.js``), or None."""
     path = Path(module_file).with_suffix(suffix)
@@ -177,22 +200,10 @@ class Registry:
         if modname is None:
             digest = hashlib.sha1(str(path.parent.resolve()).encode()).hexdigest()[:8]
             modname = f"vcl_modules_{digest}.{path.stem}"
-        package = path.is_dir()
         try:
-            if builtin:  # importable (vcl.controllers.pi2), once per process
-                module = importlib.import_module(modname)
-            else:
-                spec = importlib.util.spec_from_file_location(
-                    modname, path / "__init__.py" if package else path,
-                    submodule_search_locations=[str(path)] if package else None)
-                if spec is None or spec.loader is None:
-                    raise ImportError("not a Python module")
-                module = importlib.util.module_from_spec(spec)
-                sys.modules[modname] = module
-                spec.loader.exec_module(module)
+            # A built-in is importable (vcl.controllers.pi2), once per process.
+            module = importlib.import_module(modname) if builtin else import_path(path, modname)
         except (Exception, SystemExit):  # a plugin's sys.exit() must not stop the server either
-            for name in [n for n in sys.modules if n == modname or n.startswith(modname + ".")]:
-                sys.modules.pop(name, None)
             last = traceback.format_exc().strip().splitlines()[-1]
             self._problem(origin, f"failed to import: {last}")
             return

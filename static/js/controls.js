@@ -236,10 +236,25 @@ export class Controls {
     const error = el("p", { class: "field-error", id: id + "-error", "aria-live": "polite" });
     const range = `${fmt(p.min)} … ${fmt(p.max)}${p.unit ? " " + p.unit : ""}`;
     const entry = { param: p, target, error, key: `${target}.${p.name}`, cell: true };
-    const input = el("input", {
-      type: "number", id, step: p.kind === "int" ? 1 : "any", min: p.min, max: p.max,
-      title: `${p.description || p.label} (${range})${p.live ? "" : "; rebuilds the module"}`,
-      inputmode: "decimal", "aria-labelledby": labelledby, "aria-describedby": error.id,
+    const input = this.numberInput(target, p, entry, {
+      id, title: `${p.description || p.label} (${range})${p.live ? "" : "; rebuilds the module"}`,
+      "aria-labelledby": labelledby, "aria-describedby": error.id,
+    });
+    entry.input = input;
+    entry.field = el("td", { class: "cell", dataset: { param: p.name } }, input, error);
+    this.fields[entry.key] = entry;
+    return entry.field;
+  }
+
+  /**
+   * The number box of parameter `p` (a field or a table cell): a value outside its range is
+   * refused in words, in the entry's own error line and the status; a good one is sent.
+   * `attrs`: its id, hover title and accessible naming.
+   */
+  numberInput(target, p, entry, attrs) {
+    return el("input", {
+      type: "number", step: p.kind === "int" ? 1 : "any", min: p.min, max: p.max,
+      inputmode: "decimal", ...attrs,
       onchange: (ev) => {
         const problem = numberProblem(ev.target, p);
         if (problem) {
@@ -250,10 +265,6 @@ export class Controls {
         this.sendParam(target, p, Number(ev.target.value));
       },
     });
-    entry.input = input;
-    entry.field = el("td", { class: "cell", dataset: { param: p.name } }, input, error);
-    this.fields[entry.key] = entry;
-    return entry.field;
   }
 
   paramField(target, p) {
@@ -286,19 +297,7 @@ export class Controls {
       field = el("div", { class: "field param switch", dataset: { param: p.name } },
         input, label, el("span", { class: "desc", text: p.description }), error);
     } else {
-      const input = el("input", {
-        type: "number", id, step: p.kind === "int" ? 1 : "any", min: p.min, max: p.max,
-        title, inputmode: "decimal", "aria-describedby": described,
-        onchange: (ev) => {
-          const problem = numberProblem(ev.target, p);
-          if (problem) {
-            this.showError(entry, `${p.label}: ${problem}`);
-            this.app.status.error(`${target}.${p.name}: ${problem}`, `${target}.${p.name}`);
-            return;
-          }
-          this.sendParam(target, p, Number(ev.target.value));
-        },
-      });
+      const input = this.numberInput(target, p, entry, { id, title, "aria-describedby": described });
       entry.input = input;
       const unit = el("span", { class: "unit", text: p.unit || "" });
       const parts = [label, input, unit];

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from ..registry import Registry
@@ -34,6 +35,17 @@ def add_configuration_options(parser: argparse.ArgumentParser, mode_help: str,
     parser.add_argument("--dt", type=float, default=EngineSettings.dt,
                         help=f"RK step in seconds (default {EngineSettings.dt:g}); the PID's "
                         "derivative filter is never faster than two steps")
+
+
+def write_out(text: str, out: Path | None) -> None:
+    """``text`` to the file ``out`` (an ``--out`` option), or to stdout without one."""
+    if out is None:
+        sys.stdout.write(text)
+        return
+    try:
+        out.write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise CommandError(f"--out {out}: {exc.strerror}") from None
 
 
 def add_plugins_option(parser: argparse.ArgumentParser) -> None:

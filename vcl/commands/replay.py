@@ -10,7 +10,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ._common import CommandError, add_plugins_option, registry_from_args
+from ._common import CommandError, add_plugins_option, registry_from_args, write_out
 
 __all__ = ["add_parser", "run"]
 
@@ -62,13 +62,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"vcl replay: the run diverged, as the recorded one did: {exc}", file=sys.stderr)
     sim = player.sim
     out = export.to_ascii(sim) if args.format == "ascii" else export.to_csv(sim)
-    if args.out is None:
-        sys.stdout.write(out)
-    else:
-        try:
-            args.out.write_text(out, encoding="utf-8")
-        except OSError as exc:
-            raise CommandError(f"--out {args.out}: {exc.strerror}") from None
+    write_out(out, args.out)
+    if args.out is not None:
         print(f"replayed {len(rf.events)} changes to t = {sim.t:.6g} s: "
               f"{sim.history.rows} samples written to {args.out}", file=sys.stderr)
     return 0

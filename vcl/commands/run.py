@@ -23,6 +23,7 @@ from ._common import (
     add_configuration_options,
     add_plugins_option,
     registry_from_args,
+    write_out,
 )
 
 __all__ = ["add_parser", "run", "build_simulation", "SIGNAL_HELP"]
@@ -206,12 +207,5 @@ def run(args: argparse.Namespace) -> int:
         # Keep what was recorded: write it, then say why the run stopped.
         print(f"vcl run: {exc}", file=sys.stderr)
         status = 1
-    text = _export(sim, args.format)
-    if args.out is None:
-        sys.stdout.write(text)
-    else:
-        try:
-            args.out.write_text(text, encoding="utf-8")
-        except OSError as exc:
-            raise CommandError(f"--out {args.out}: {exc.strerror}") from None
+    write_out(_export(sim, args.format), args.out)
     return status
