@@ -190,7 +190,8 @@ _CONTROLS_JS = """(tab) => {
         else if (by) label = by.split(' ')  // a table's cell: its column and row headers
             .map((i) => document.getElementById(i).textContent.trim()).join(' ');
         let role = n.getAttribute('role');
-        const kinds = {number: 'spinbutton', range: 'slider', checkbox: 'checkbox', text: 'textbox'};
+        const kinds = {number: 'spinbutton', range: 'slider', checkbox: 'checkbox',
+                       text: 'textbox'};
         if (!role) role = n.tagName === 'BUTTON' ? 'button'
             : n.tagName === 'SELECT' ? 'combobox' : kinds[n.type];
         const mark = tab + '-' + out.length;
