@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import casadi as ca
-import control
 import numpy as np
 
 from vcl import Controller, Parameter, Signals, register_controller
@@ -146,6 +145,8 @@ class PID(Controller):
         return xc
 
     def transfer_function(self, p, dt):
+        import control  # here, not at the top: `vcl check` and a plain run never need it
+
         s = control.tf("s")
         tau_f = max(p["tau_d"] / p["N"], 2 * dt)
         C = control.tf([p["Kc"]], [1])

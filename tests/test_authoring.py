@@ -14,6 +14,8 @@ import threading
 import time
 from pathlib import Path
 
+import pytest
+
 from vcl.authoring import check_path
 from vcl.cli import main
 
@@ -161,3 +163,23 @@ def test_a_registered_module_is_checked_by_its_name(capsys):
     assert main(["check", "no_such_module"]) == 2
     assert "neither a file or folder nor a registered module (known: " in \
         capsys.readouterr().err
+
+
+def test_the_render_gives_an_animation_the_state_the_lab_page_gives():
+    """`vcl check` draws on a tiny page of its own: the state it hands the animation must
+    be the lab's state message (validated by the server's own model), and the frames the
+    last recorded rows."""
+    from vcl.authoring_render import _frames, page_state
+    from vcl.engine import Simulation
+    from vcl.messages import State
+    from vcl.registry import Registry
+
+    reg = Registry.discover(entry_points=False)
+    sim = Simulation(reg.plant("dc_motor")(), reg.controller("pid")())
+    state = State(**page_state(sim))
+    assert (state.plant, state.running, state.plant_info["name"]) == ("dc_motor", True,
+                                                                      "dc_motor")
+    columns, rows = _frames(sim, 5)
+    assert columns == sim.history.columns and len(rows) == 5
+    assert rows[-1][columns.index("t")] == pytest.approx(sim.t - sim.settings.record_every
+                                                         * sim.settings.dt)

@@ -175,21 +175,46 @@ def _load(reg: _Checking, path: Path) -> Finding | None:
     return None
 
 
-def _run_plant(cls: type, steps: int) -> str | None:
-    """Run the plant at its defaults in Manual for ``steps`` RK steps; the failure, or None."""
+#: Instructions per chunk of the check's run: a chunk of a small step (the first-order lag's 45)
+#: is 1000 steps, a larger step's fewer, so that expanding a chunk stays cheap; the engine's own
+#: 50-step periods would cross into CasADi 2000 times, its largest cost.
+_CHUNK_INSTRUCTIONS = 150_000
+
+
+def _chunk_steps(sim: Any) -> int:
+    """Steps per chunk for ``sim``'s check run: a multiple of 50 between 50 and 1000."""
+    from .compile import EXPAND_MAX
+
+    size = max(1, int(sim.wiring().program.step.n_instructions()))
+    if size > EXPAND_MAX:  # a large step is repeated by mapaccum, never expanded: any length
+        return 1000
+    return max(50, min(1000, _CHUNK_INSTRUCTIONS // size // 50 * 50))
+
+
+def _run_plant(cls: type, steps: int) -> tuple[str | None, Any]:
+    """Run the plant at its defaults in Manual for ``steps`` RK steps; (the failure or None,
+    the simulation, whose last rows an animation is drawn with)."""
     import importlib
 
-    from .engine import Diverged, Simulation
+    from .engine import Diverged, EngineSettings, Simulation
 
+    sim = None
     try:
         pid = importlib.import_module("vcl.controllers.pid").PID  # in Manual it only holds
         sim = Simulation(cls(), pid())
-        sim.advance(steps)
+        if steps:
+            # Longer chunks than a session's (one record per chunk): the same compiled step
+            # and the same checks, and a chunk that fails is run again step by step to say
+            # where, as in a session.
+            n = _chunk_steps(sim)
+            if n != sim.settings.period_steps:
+                sim = Simulation(cls(), pid(), EngineSettings(period_steps=n, record_every=n))
+            sim.advance(steps)
     except Diverged as exc:
-        return f"{steps:,} RK steps at the defaults in Manual do not stay finite: {exc}"
+        return f"{steps:,} RK steps at the defaults in Manual do not stay finite: {exc}", None
     except Exception as exc:  # noqa: BLE001 - the module's failure, in a sentence
-        return f"running it at the defaults in Manual failed: {exc}"
-    return None
+        return f"running it at the defaults in Manual failed: {exc}", None
+    return None, sim
 
 
 def _numeric(plant: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
@@ -273,21 +298,65 @@ def check_linear_model(cls: type, rel: float = 1e-4) -> str | None:
     return None
 
 
-def check_path(path: Path | str, run_steps: int = RUN_STEPS, render: bool = False
-               ) -> tuple[list[str], list[Finding]]:
+def check_path(path: Path | str, run_steps: int = RUN_STEPS, render: bool = False,
+               renderer: Any = None) -> tuple[list[str], list[Finding]]:
     """Check every module ``path`` holds; (the modules that passed, the findings).
 
     A module passes when it imports, registers at least one class and every class keeps the
     contract (and a plant stays finite over ``run_steps`` RK steps; 0 skips the run).
+    ``render``: also draw each plant's animation in headless Chromium
+    (`vcl.authoring_render`), with ``renderer`` when given (a running
+    `~vcl.authoring_render.Renderer`, reused across checks), else one started here, while
+    the modules are imported and run.
     """
     path = Path(path)
     files = module_files(path)
     if not files:
         return [], [Finding(str(path), 1, path.name, "no such file or folder, or no module "
                             "(*.py or a package) in it")]
+    own = None
+    if render and renderer is None and any(_may_animate(f) for f in files):
+        from .authoring_render import Renderer
+
+        own = renderer = Renderer()  # Chromium starts now, beside the checks below
+    try:
+        passed, findings, drawn = _check_files(files, run_steps)
+        if render and drawn:
+            from .authoring_render import render_findings
+
+            failed, skipped = render_findings(drawn, renderer)
+            findings += failed
+            bad = {f.name for f in failed}
+            passed = [p for p in passed if p.split(" (note: ")[0] not in bad]
+            if skipped:
+                animated = {_label(c) for c, _ in drawn if getattr(c, "animation", None)}
+                passed = [_with_note(p, skipped) if p.split(" (note: ")[0] in animated else p
+                          for p in passed]
+    finally:
+        if own is not None:
+            own.close()
+    return passed, findings
+
+
+def _may_animate(file: Path) -> bool:
+    """Whether a module may declare an animation (then Chromium is started early)."""
+    texts = [file] if file.is_file() else list(file.rglob("*.py"))
+    try:
+        return any("animation" in t.read_text(errors="replace") for t in texts)
+    except OSError:
+        return True
+
+
+def _with_note(passed: str, note: str) -> str:
+    return (f"{passed[:-1]}; {note})" if " (note: " in passed else f"{passed} (note: {note})")
+
+
+def _check_files(files: list[Path], run_steps: int
+                 ) -> tuple[list[str], list[Finding], list[tuple[type, Any]]]:
+    """(passed, findings, each plant that passed with its checked simulation)."""
     passed: list[str] = []
     findings: list[Finding] = []
-    drawn: list[tuple[type, Path]] = []
+    drawn: list[tuple[type, Any]] = []
     for file in files:
         classes, found = check_module(file)
         findings += found
@@ -295,8 +364,9 @@ def check_path(path: Path | str, run_steps: int = RUN_STEPS, render: bool = Fals
             note = ""
             if cls._vcl_kind == "plant":  # type: ignore[attr-defined]
                 failed = check_linear_model(cls)
-                if failed is None and run_steps:
-                    failed = _run_plant(cls, run_steps)
+                sim = None
+                if failed is None:
+                    failed, sim = _run_plant(cls, run_steps)
                 if failed:
                     where, line = _locate(cls, "linear_model" if failed.startswith(
                         "linear_model") else "f", None)
@@ -304,18 +374,9 @@ def check_path(path: Path | str, run_steps: int = RUN_STEPS, render: bool = Fals
                     continue
                 rest = at_rest(cls)
                 note = f" (note: {rest})" if rest else ""
-                drawn.append((cls, file))
+                drawn.append((cls, sim))
             passed.append(_label(cls) + note)
-    if render and drawn:
-        from .authoring_render import render_findings
-
-        failed, skipped = render_findings(drawn)
-        findings += failed
-        bad = {f.name for f in failed}
-        passed = [p for p in passed if p.split(" (note: ")[0] not in bad]
-        if skipped:
-            passed = [p if " (note: " in p else f"{p} (note: {skipped})" for p in passed]
-    return passed, findings
+    return passed, findings, drawn
 
 
 def check_module(file: Path) -> tuple[list[type], list[Finding]]:
