@@ -89,6 +89,17 @@ def test_controller_coefficients_follow_the_gains(live_server, lab):
     num, den = np.array(tf["num"]), np.array(tf["den"])
     np.testing.assert_allclose(num / den[0], np.array([kc * ti, kc]) / ti)
     np.testing.assert_allclose(den / den[0], [1.0, 0.0])
+    # The server keeps the last coefficients while nothing they depend on changes (a mode
+    # here); new gains, or a new plant, bring new ones.
+    c.request({"type": "set_mode", "mode": "auto"})
+    for kc, ti in ((3.0, 0.25), (1.5, 2.0)):
+        st = c.request({"type": "set_params", "target": "controller",
+                        "values": {"Kc": kc, "tau_i": ti}})
+        tf = st["transfer_functions"][0]
+        num, den = np.array(tf["num"]), np.array(tf["den"])
+        np.testing.assert_allclose(num / den[0], np.array([kc * ti, kc]) / ti)
+    st = c.request({"type": "set_plant", "name": "fopdt"})
+    assert st["transfer_functions"][0]["pv"] == "y"
 
 
 # ---------------------------------------------------------------------- running

@@ -11,7 +11,7 @@ import asyncio
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -48,6 +48,32 @@ RESUME_ROWS = 20_000
 def snapshot(sim: Simulation) -> Simulation:
     """A copy of ``sim`` a worker thread may read while the original goes on running."""
     return sim.snapshot()
+
+
+@dataclass
+class _TransferMemo:
+    """The last controller transfer function a session's state message carried, and what it
+    was computed for (the controller and its parameters, and the plant's: an MPC's law follows
+    its plant model): python-control's ``minreal`` takes about a millisecond on the event loop,
+    and most state messages (a mode, a signal, a run's start) change none of them."""
+
+    controller: object = None
+    params: dict[str, Any] = field(default_factory=dict)
+    key: tuple = ()
+    value: list[dict[str, Any]] | None = None
+
+    def get(self, sim: Simulation) -> list[dict[str, Any]] | None:
+        ctrl = sim.controller
+        key = (sim.settings.dt, sim.loops, sim.plant)
+        params = {**sim.plant.params, **{f"controller:{k}": v for k, v in ctrl.params.items()}}
+        try:
+            same = ctrl is self.controller and key == self.key and params == self.params
+        except (TypeError, ValueError):  # parameters that do not compare (an array)
+            same = False
+        if not same:
+            self.controller, self.params, self.key = ctrl, params, key
+            self.value = _tf_coefficients(sim)
+        return self.value
 
 
 def _tf_coefficients(sim: Simulation) -> list[dict[str, Any]] | None:
@@ -125,6 +151,7 @@ class Session:
         self._task: asyncio.Task[None] | None = None
         self._checks_task: asyncio.Task[None] | None = None
         self._analysis = _Analysis()
+        self._transfer = _TransferMemo()
         self.action: str | None = None
         #: What the session is preparing in a worker (a new structure compiling), or None.
         self.preparing: str | None = None
@@ -204,7 +231,7 @@ class Session:
             running=self.running,
             speed=self.speed,
             columns=column_info(sim),
-            transfer_functions=_tf_coefficients(sim),
+            transfer_functions=self._transfer.get(sim),
             locks=self.locks(),
             rows=sim.history.rows,
             epoch=self.epoch,
