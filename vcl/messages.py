@@ -43,6 +43,10 @@ class ReplayState(_Out):
     events: int
     applied: int
     t_end: float
+    #: In a lab: played back read-only (no change takes over; Clear goes back to the lab).
+    read_only: bool = False
+    #: The playback reached the run's end (a read-only replay stays until Clear).
+    ended: bool = False
 
 
 class State(_Out):

@@ -16,7 +16,7 @@ export class SimulationTab {
     this.t = 0;
     this.lookingBack = false;
     $("run-button").addEventListener("click", () => app.send({ type: this.running ? "stop" : "run" }));
-    $("clear-button").addEventListener("click", () => guardErase(app, {
+    $("clear-button").addEventListener("click", () => app.state?.replay?.read_only ? this.leaveReplay() : guardErase(app, {
       title: "Clear the recorded run?",
       text: `Clear erases the ${fmt(this.t)} ${timeUnit()} recorded so far and restarts at t = 0. Export it first to keep it.`,
       verb: "Clear",
@@ -290,15 +290,40 @@ export class SimulationTab {
     });
   }
 
+  /** A lab's read-only replay: Clear goes back to the lab's start (nothing of the user's is lost). */
+  leaveReplay() {
+    this.app.send({ type: "clear" });
+    this.app.chart.reset();
+    this.app.animation.resetValues();
+    this.setLookback(null);
+  }
+
   /** The run file being played back (state.replay), beside the run controls. */
   showReplay(state) {
     const box = $("replay-status");
     const r = state.replay;
     box.hidden = !r;
-    if (r) box.textContent = `Replaying ${r.name}: ${r.applied} of ${r.events} changes made; it ends at t = ${fmt(r.t_end)} ${timeUnit()}. Change anything to take over from here.`;
-    // A run file is replayed in the free lab only (the server refuses it in a lab).
-    const free = this.app.lab?.free !== false;
-    $("replay-button").hidden = !free;
+    if (r && r.read_only) {
+      // A lab plays a run file back read-only (the server refuses every change): nothing to
+      // take over, no export of another's run; Clear goes back to the lab's start.
+      box.textContent = `${r.ended ? "Replayed" : "Replaying"} ${r.name} (read-only in this lab): ${r.applied} of ${r.events} changes made; it ends at t = ${fmt(r.t_end)} ${timeUnit()}. Press Clear Chart to go back to your own run.`;
+    } else if (r) {
+      box.textContent = `Replaying ${r.name}: ${r.applied} of ${r.events} changes made; it ends at t = ${fmt(r.t_end)} ${timeUnit()}. Change anything to take over from here.`;
+    }
+    // A follower's page shows the lecture: it has no session of its own to replay into.
+    $("replay-button").hidden = !!document.body.dataset.following;
+    const locked = !!r?.read_only;
+    if (locked || this.replayLocked) {
+      this.replayLocked = locked;
+      if (!document.body.dataset.following) {
+        for (const id of ["interaction-panel", "generator", "y-limits"]) {
+          const node = $(id);
+          if (node) node.inert = locked;
+        }
+      }
+      for (const id of ["export-csv", "export-ascii", "save-run"]) $(id).disabled = locked;
+      $("run-button").disabled = locked && !!r.ended;
+    }
   }
 
   /** Look back so that the window ends at `end` (null: back to live). */

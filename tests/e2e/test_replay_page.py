@@ -6,19 +6,23 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
+from tests.conftest import start_server
 from tests.e2e._page import run_for, state, wait_until
+from vcl.labs.example import EXAMPLE
 
 EXPORT = ("(s) => fetch(`/api/sessions/${s}/export?format=csv`).then(r => r.text())"
           ".then(t => t.split('\\n').filter(l => !l.startsWith('#')))")
 
 
-def _open(browser, url: str, width: int, height: int):
+def _open(browser, url: str, width: int, height: int, query: str = ""):
     context = browser.new_context(viewport={"width": width, "height": height},
                                   accept_downloads=True)
     page = context.new_page()
     errors: list[str] = []
     page.on("pageerror", lambda e: errors.append(str(e)))
-    page.goto(url + "/")
+    page.goto(url + "/" + query)
     page.wait_for_function("() => window.VCL?.app?.state", timeout=30000)
     return context, page, errors
 
@@ -87,4 +91,67 @@ def test_the_replay_controls_fit_a_phone(browser, live_server):
         with page.expect_file_chooser(timeout=30000):
             page.keyboard.press("Enter")  # from the keyboard
     finally:
+        context.close()
+
+
+@pytest.fixture(scope="module")
+def labs_server(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("labs")
+    (folder / "hw.toml").write_text(EXAMPLE, encoding="utf-8")
+    secret = tmp_path_factory.mktemp("config") / "secret"
+    with start_server(args=["--labs", str(folder)], env={"VCL_SECRET_FILE": str(secret)}) as url:
+        yield url
+
+
+def test_a_labs_run_replays_read_only_in_that_labs_page(browser, labs_server, tmp_path):
+    """Ann saves her run in the lab; Bob plays it back in the same lab's page: read-only
+    (the forms inert, no export of Ann's run), then Clear Chart gives him his own run back."""
+    context, page, errors = _open(browser, f"{labs_server}/lab/hw", 1280, 720, "?student=Ann")
+    other_ctx = None
+    try:
+        run_for(page, 8.0, speed="10")
+        page.evaluate("() => window.VCL.app.send({type: 'set_params', target: 'controller',"
+                      " values: {Kc: 2.5}})")
+        run_for(page, 8.0)
+        page.get_by_role("button", name="Stop", exact=True).click()
+        wait_until(lambda: state(page, "running") is False, 10, "the run to stop")
+        with page.expect_download() as dl:
+            page.get_by_role("button", name="Save run", exact=True).click()
+        path = tmp_path / dl.value.suggested_filename
+        dl.value.save_as(path)
+        assert json.loads(path.read_text())["lab"]["name"] == "hw"
+        original = page.evaluate(EXPORT, state(page, "session"))
+
+        other_ctx, other, other_errors = _open(browser, f"{labs_server}/lab/hw", 1280, 720,
+                                               "?student=Bob")
+        own_k = state(other, "plant_params.K")
+        with other.expect_file_chooser() as chooser:
+            other.get_by_role("button", name="Replay a run file…", exact=True).click()
+        chooser.value.set_files(str(path))
+        status = other.locator("#replay-status")
+        wait_until(lambda: "(read-only in this lab)" in status.inner_text(), 20,
+                   "the read-only replay's status line")
+        assert other.evaluate("() => document.getElementById('interaction-panel').inert")
+        assert other.get_by_role("button", name="Export", exact=True).is_disabled()
+        assert other.get_by_role("button", name="Save run", exact=True).is_disabled()
+        wait_until(lambda: state(other, "stopped_reason") == "replayed", 90,
+                   "the replay to reach the run's end")
+        wait_until(lambda: status.inner_text().startswith(f"Replayed {path.name}"), 10,
+                   "the status to say the replay ended")
+        assert other.get_by_role("button", name="Run", exact=True).is_disabled()
+        other.screenshot(path="/tmp/vcl_e2e_lab_replay.png")
+        # The samples are Ann's (read back through the page's history, not an export).
+        n = other.evaluate("() => window.VCL.app.state.rows")
+        assert n == len(original) - 2 and n > 100  # the CSV's header and its last empty line
+
+        other.get_by_role("button", name="Clear Chart", exact=True).click()
+        wait_until(lambda: state(other, "replay") is None, 20, "the way back to the lab")
+        assert status.is_hidden()
+        assert state(other, "plant_params.K") == own_k and state(other, "t") == 0
+        assert not other.evaluate("() => document.getElementById('interaction-panel').inert")
+        assert other.get_by_role("button", name="Export", exact=True).is_enabled()
+        assert not other_errors and not errors
+    finally:
+        if other_ctx is not None:
+            other_ctx.close()
         context.close()

@@ -247,8 +247,10 @@ class Lab:
         return f"session:{session}", "the session"
 
     def build(self, registry: Registry, key: str, default_plant: str = "dc_motor",
-              default_controller: str = "pid") -> tuple[Simulation, dict[str, float]]:
-        """A new simulation as the lab starts it, and the per-student draws it holds.
+              default_controller: str = "pid", draws: dict[str, float] | None = None
+              ) -> tuple[Simulation, dict[str, float]]:
+        """A new simulation as the lab starts it, and the per-student draws it holds
+        (``draws``: these instead of the ones ``key`` gives, a run file's).
 
         Raises
         ------
@@ -256,7 +258,7 @@ class Lab:
             The lab names what the registry does not have (`resolve` reports it by line).
         """
         f = self.file
-        draws = self.draws(key)
+        draws = self.draws(key) if draws is None else dict(draws)
 
         def pick(table: dict, wanted: str | None, fallback: str, kind: str) -> Any:
             name = wanted or (fallback if fallback in table else next(iter(table), None))

@@ -37,6 +37,14 @@ async def handle(session: Session, msg: Any) -> None:
     ConfigError, ParameterError, UnknownModule, LabLocked, ValueError
         Turned into an "error" message by the connection; nothing else changes.
     """
+    if session.played is not None:  # a lab's replay: read-only playback
+        if isinstance(msg, pm.Clear):
+            await session.back_to_lab()
+            return
+        if not isinstance(msg, _PLAYBACK_ONLY) or (isinstance(msg, pm.Run)
+                                                   and session.player is None):
+            raise ConfigError("type", "this lab plays the run file back read-only: press "
+                              "Clear Chart to go back to the lab's start and your own run")
     if session.player is not None and not isinstance(msg, _PLAYBACK_ONLY):
         session.end_replay()  # a change of the user's own: the replay ends, the run goes on
     match msg:

@@ -200,9 +200,10 @@ class Pacer:
             s.player = None
             s.running = False
             s.stopped_reason = "replayed"
+            then = ("press Clear Chart to go back to your own run" if s.played is not None
+                    else "change anything to go on from here")  # a lab's: read-only
             s.send(msgs.Stopped(reason="replayed", t=s.sim.t, message=(
-                f"the run file was replayed to its end (t = {s.sim.t:.6g} s); change anything "
-                "to go on from here")))
+                f"the run file was replayed to its end (t = {s.sim.t:.6g} s); {then}")))
             s.send_state()
 
     def _empty(self) -> np.ndarray:

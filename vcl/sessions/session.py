@@ -20,6 +20,8 @@ from .. import messages as msgs
 from ..engine import ConfigError, Simulation
 from ..export import column_info
 from ..labs import Lab, LabLocked
+from ..labs.lab import is_free
+from ..labs.replay import check_run
 from ..model import ParameterError
 from ..protocol import dumps
 from ..recording import Player, RunFile, start_simulation
@@ -159,6 +161,9 @@ class Session:
         self.restored_notice: msgs.Notice | None = None
         #: A run file played back (`vcl.recording.Player`; the pacer makes its changes).
         self.player: Player | None = None
+        #: In a lab: the run file played back read-only, kept after its end until Clear goes
+        #: back to the lab's start (None: the session's own run, or the free lab).
+        self.played: Player | None = None
         #: (controller, sample, epoch) of the prediction the page was last sent.
         self._sent_prediction: tuple[int, int, int] | None = None
         self.closed = False
@@ -250,11 +255,17 @@ class Session:
                                                   "controller"),
             preparing=self.preparing,
             overruns={"count": sim.overruns[0], "worst": sim.overruns[1]},
-            replay=None if self.player is None else {
-                "events": len(self.player.run.events), "applied": self.player.next,
-                "t_end": self.player.run.end_t, "name": self.player.name},
+            replay=self._replay_state(),
         )
         return msgs.State(**d)
+
+    def _replay_state(self) -> dict[str, Any] | None:
+        p = self.player or self.played
+        if p is None:
+            return None
+        return {"events": len(p.run.events), "applied": p.next, "t_end": p.run.end_t,
+                "name": p.name, "read_only": self.played is not None,
+                "ended": self.player is None}
 
     def send_state(self) -> None:
         self.send(self.state())
@@ -282,12 +293,21 @@ class Session:
         worker, whose recorded changes the pacer makes at their steps (at the session's speed,
         which the run's own speed changes set until the user sets one).
 
-        Raises `vcl.recording.RunFileError` or `vcl.registry.UnknownModule`; the session is
-        then as it was.
+        In a lab, only a run that lab could have made is played (`vcl.labs.replay.check_run`),
+        and read-only: no change of the user's own takes over from it (Clear goes back to the
+        lab's start, `back_to_lab`), so it can show nothing the lab's locks forbid nor lend a
+        student another's parameters.
+
+        Raises `vcl.recording.RunFileError` (`vcl.labs.replay.NotThisLab` in a lab) or
+        `vcl.registry.UnknownModule`; the session is then as it was.
         """
         registry = self.manager.registry
+        lab, st = self.lab, self.manager.settings
+        read_only = not is_free(lab)
 
         def build() -> Simulation:
+            if read_only:
+                check_run(lab, run, registry, st.default_plant, st.default_controller)
             sim = start_simulation(run, registry)
             sim.prepare()
             return sim
@@ -299,6 +319,7 @@ class Session:
         self.sim = sim
         self.player = Player(run, registry, sim, on_speed=self._replayed_speed)
         self.player.name = name
+        self.played = self.player if read_only else None
         self.epoch += 1
         self.stopped_reason = None
         self.set_running(True)
@@ -307,6 +328,29 @@ class Session:
     def _replayed_speed(self, factor: float) -> None:
         if self.player is not None and not self.player.own_speed:
             self.speed = factor
+
+    async def back_to_lab(self) -> None:
+        """Leave a read-only replay: the lab's start again, with this session's own draws."""
+        registry, lab, st = self.manager.registry, self.lab, self.manager.settings
+        draws = dict(self.draws)
+
+        def build() -> Simulation:
+            sim, _ = lab.build(registry, "", st.default_plant, st.default_controller,
+                               draws=draws)
+            sim.prepare()
+            return sim
+
+        sim = await asyncio.get_running_loop().run_in_executor(self.manager.workers.compiler,
+                                                               build)
+        if self.closed:
+            return
+        self.sim, self.player, self.played = sim, None, None
+        self.epoch += 1
+        self.stopped_reason = None
+        self.set_running(False)
+        self.send(msgs.Notice(message="Back to the lab's start: the replay is over and your "
+                              "own run begins again"))
+        self.changed()
 
     def end_replay(self) -> None:
         """The user changed something: the replay ends here and the session goes on from it."""

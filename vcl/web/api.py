@@ -12,7 +12,7 @@ from fastapi.responses import Response
 from ..engine import ConfigError
 from ..export import export_filename
 from ..labs.handin import handin
-from ..labs.lab import is_free
+from ..labs.replay import NotThisLab
 from ..recording import LabRef, RunFileError, load_run, run_file
 from ..registry import UnknownModule
 from ..sessions import snapshot
@@ -51,6 +51,12 @@ async def export(
     session = manager.get(sid)
     if session is None:
         raise HTTPException(404, "no such session (it may have expired)")
+    if session.played is not None:
+        # A lab's hand-in carries the student's name and the server's signature: never on a
+        # run file played back (it may be another student's run).
+        raise HTTPException(409, f"this page plays back the run file {session.played.name}, "
+                            "which is not your run to export: its own export is the original's;"
+                            " press Clear Chart to go back to your own run")
     now = datetime.now(UTC)
     # Copy on the event loop (between two periods), format in a thread: a long run takes a
     # moment to write and must not hold up the other sessions.
@@ -77,15 +83,12 @@ async def replay(sid: str, request: Request, manager: ManagerDep,
                  name: str = Query("run file", max_length=200)) -> dict[str, Any]:
     """Play a run file (or an export, which carries one) back in the session, from its start.
 
-    Only in the free lab: a lab's session starts from the lab and keeps to its locks, which a
-    run file could otherwise step around. Errors are 4xx with the reason in plain words.
+    In a lab only a run of that lab which its locks allow, read-only (403 otherwise: see
+    `vcl.labs.replay`). Errors are 4xx with the reason in plain words.
     """
     session = manager.get(sid)
     if session is None:
         raise HTTPException(404, "no such session (it may have expired)")
-    if not is_free(session.lab):
-        raise HTTPException(403, "a run file can be replayed in the free lab (vcl serve) or "
-                            "with vcl replay, not in an instructor's lab")
     body = b""
     async for chunk in request.stream():
         body += chunk
@@ -95,6 +98,8 @@ async def replay(sid: str, request: Request, manager: ManagerDep,
         text = body.decode("utf-8")
         run = await asyncio.to_thread(load_run, text, name)
         await session.start_replay(run, name)
+    except NotThisLab as exc:
+        raise HTTPException(403, f"{name}: {exc}") from None
     except UnicodeDecodeError:
         raise HTTPException(422, f"{name} is not a text file (UTF-8)") from None
     except RunFileError as exc:
