@@ -82,8 +82,7 @@ def test_the_replay_controls_fit_a_phone(browser, live_server):
             box = b.bounding_box()
             assert box and box["x"] >= 0 and box["x"] + box["width"] <= 390, (name, box)
             assert b.inner_text().strip() == name  # the accessible name is the label
-        # (The page itself is wider than 390 px: the title bar's Presentation mode button and
-        # the animation run past the edge; the run controls do not.)
+        # (The whole page fits too, but for the drawing's own scroll box: test_phone_width.)
         row = page.locator(".run-controls").bounding_box()
         assert row["x"] >= 0 and row["x"] + row["width"] <= 390, row
         replay = page.get_by_role("button", name="Replay a run file…", exact=True)
