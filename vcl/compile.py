@@ -31,6 +31,7 @@ from __future__ import annotations
 import functools
 import threading
 from collections import OrderedDict
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
@@ -164,6 +165,9 @@ class StepProgram:
     #: ``(t, x, u, S0, p) -> g``: the derived outputs at a step's start from its state, MVs and
     #: first-stage inputs; None for a plant without derived outputs.
     derived: ca.Function | None = None
+    #: ``(z0, p, seconds) -> values`` appended to ``p`` for a chunk starting from ``z0``: a
+    #: controller's `chunk_values` (the step's ``p`` input holds them last); None: none.
+    chunk: Callable[[np.ndarray, np.ndarray, float], np.ndarray] | None = None
     _repeats: dict[int, ca.Function] = field(default_factory=dict)
     _packed: OrderedDict[tuple, Evaluation] = field(default_factory=OrderedDict)
     #: The fully varying variants built by `warm`: the fallback of every chunk, never evicted.
@@ -180,6 +184,11 @@ class StepProgram:
             if all(abs(ci * m - round(ci * m)) < 1e-12 for ci in self.c):
                 return m
         raise NotImplementedError("RK nodes that are not multiples of 1/2, 1/3 or 1/4")
+
+    def step_params(self, z0: np.ndarray, p: np.ndarray, seconds: float) -> np.ndarray:
+        """The step's ``p`` input for a chunk of ``seconds`` from ``z0``: the parameters, and the
+        controller's chunk values after them when it has any."""
+        return p if self.chunk is None else np.concatenate([p, self.chunk(z0, p, seconds)])
 
     def grid_times(self, k0: int, n: int) -> np.ndarray:
         """The instants at which `run` needs the stage inputs from step ``k0``, shape
@@ -282,6 +291,7 @@ class StepProgram:
                     _BACKGROUND.submit(self._pack_in_background, key)
                 fn, varying, jumps = fallback, every, jumps_all
         rows = np.array(varying)
+        p = self.step_params(z0, p, n * self.dt)
         # Each argument crossing into CasADi has a fixed cost larger than the arithmetic of a
         # few steps: everything goes in as one column.
         parts = [z0, p, bias, [t0], grid[~rows, 0], grid[rows].ravel(order="F")]
@@ -471,7 +481,10 @@ def _build(
 
     pp = plant.symbols()
     pc = {p.name: ca.SX.sym("c_" + p.name) for p in controller.parameters}
-    p = ca.vertcat(*pp.values(), *pc.values()) if (pp or pc) else ca.SX(0, 1)
+    # A controller's chunk values (`Controller.chunk_values`) travel last in p.
+    nq = controller.chunk_size if auto and nmv and not controller.sampled else 0
+    q = ca.SX.sym("q", nq)
+    p = ca.vertcat(*pp.values(), *pc.values(), q) if (pp or pc or nq) else ca.SX(0, 1)
     z = ca.SX.sym("z", nx + nxc)
     t = ca.SX.sym("t")
     S = ca.SX.sym("S", W * table.stages)
@@ -491,7 +504,7 @@ def _build(
             sig = Signals(
                 r=r, y=ca.vertcat(*[y[j] for j in cv_idx]), bias=bias, outputs=y,
                 d=ca.vertcat(*[d[j] for j in measured]) if measured else ca.SX(0, 1),
-                x=x if plant.measurable_state else None, t=0.0,
+                x=x if plant.measurable_state else None, t=0.0, chunk=q if nq else None,
             )
             uc = _col(controller.output(xc, sig, pc, dt))
             u = ca.vertcat(*[uc[mv_idx.index(m)] if m in mv_idx else um[m] for m in range(nu)])
@@ -530,4 +543,10 @@ def _build(
         u_in = s0[ncv + nu + nd : W] if delayed else us
         g = _col(plant.derive(t, xs, u_in, d0, pp))
         derived = ca.Function("derived", [t, xs, us, s0, p], [g])
-    return StepProgram(lay, step, dt, tuple(table.c), derived)
+    npp, npc = len(pp), len(pc)
+
+    def chunk(z0: np.ndarray, pv: np.ndarray, seconds: float) -> np.ndarray:
+        return np.asarray(controller.chunk_values(z0[:nx], z0[nx:], pv[npp : npp + npc],
+                                                  seconds), dtype=float)
+
+    return StepProgram(lay, step, dt, tuple(table.c), derived, chunk if nq else None)

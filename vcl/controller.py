@@ -154,6 +154,9 @@ class Signals:
         Manual -> Auto and when another controller takes over.
     t
         Time in seconds (numeric only).
+    chunk
+        Inside `Controller.output` and `Controller.deriv` of a controller with a `chunk_size`:
+        the symbols of the values `Controller.chunk_values` computes before each chunk.
     """
 
     r: Any
@@ -166,6 +169,7 @@ class Signals:
     preview: Any = None
     xc: Any = None
     t: float = 0.0
+    chunk: Any = None
 
 
 class Controller:
@@ -213,6 +217,10 @@ class Controller:
     #: True when `predicted` gives the trajectories the latest sample predicts (an MPC's): the
     #: page offers to overlay them on the chart.
     predicts: ClassVar[bool] = False
+    #: Values a continuous controller computes from the state at the start of each chunk of
+    #: steps (`chunk_values`), constant within it and seen as ``Signals.chunk``: a swarm's
+    #: neighbour lists, which let the compiled step skip the pairs that cannot act. 0: none.
+    chunk_size: int = 0
 
     def __init__(
         self,
@@ -383,6 +391,16 @@ class Controller:
         """What the latest sample predicts (`predicts` controllers): the CVs and MVs over the
         horizon as polylines in absolute units and simulated time; None before a sample."""
         return None
+
+    def chunk_values(self, x: np.ndarray, xc: np.ndarray, p: np.ndarray,
+                     seconds: float) -> np.ndarray:
+        """The `chunk_size` values for a chunk of ``seconds`` starting from the plant state
+        ``x`` and the controller state ``xc``, with the controller's parameter vector ``p``.
+
+        The compiled program is shared by every session of the same structure: the result
+        must depend on the arguments and the structure only. It may change how fast the step
+        runs, never what it computes."""
+        return np.zeros(0)
 
     # -- analysis ------------------------------------------------------------------------------
     def transfer_function(self, p: Mapping[str, float], dt: float) -> Any | None:

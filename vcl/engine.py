@@ -513,7 +513,9 @@ class Simulation:
         times = np.full((1, self._settings.table.stages), self.t)
         u_manual = self.u_hold if self._sampled_auto() else None
         S = self._stage_inputs(times, u_manual, delayed=False)
-        _, rec = prog.step(self._z(), self.t, S.reshape(-1), self._params(), self._bias_vector())
+        z = self._z()
+        _, rec = prog.step(z, self.t, S.reshape(-1), prog.step_params(z, self._params(), 0.0),
+                           self._bias_vector())
         rec = np.asarray(rec).ravel()
         lay = prog.layout
         return rec[: lay.nu], rec[lay.nu : lay.nu + lay.ny]

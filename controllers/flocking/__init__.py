@@ -19,6 +19,8 @@ from vcl import (
 )
 from vcl.model import ParameterError
 
+from . import pairs
+
 DOC = r"""
 ## Flocking: flatness-based tracking in formation
 
@@ -243,27 +245,6 @@ def leader(p: dict, t) -> dict[str, Any]:
             "heading": pick(heading, head_f), "w": pick(w, w_f), "dw": pick(dw, dw_f)}
 
 
-def sigma(kind: int, d, r, R):
-    """The switch of (5-72), (5-74) or the hard switch at R (``kind`` 1, 2, 3)."""
-    if kind == 1:
-        return ca.fmin(ca.fmax(1 - (d - r) / (R - r), 0), 1)
-    if kind == 2:
-        return 0.5 + 0.5 * ca.tanh(np.pi * (R + r - 2 * d) / (R - r))
-    if kind == 3:
-        return ca.if_else(d < R, 1, 0)
-    return 0
-
-
-def _scaled_sigma(kind: int, d, r, R) -> tuple[Any, float]:
-    """``(s, c)`` with ``c s`` the switch `sigma`, in the fewest operations per pair: the smooth
-    map as ``1 + tanh(a - b d)`` (its ``a``, ``b`` computed once) and ``c = 1/2`` applied after
-    the sums."""
-    if kind == 2:
-        c = np.pi / (R - r)
-        return 1 + ca.tanh(c * (R + r) - (2 * c) * d), 0.5
-    return sigma(kind, d, r, R), 1.0
-
-
 def _swarm_size(plant: Any) -> int:
     """N of a plant laid out like `plants/swarm.py` (poses x1_i, x2_i, x3_i; inputs v1_i, v2_i);
     raise ValueError otherwise."""
@@ -390,6 +371,8 @@ class Flocking(Controller):
         self.parameters = (*type(self).parameters, *per_robot)
         self.nx = 1 + PER_ROBOT * n
         self._numeric = None
+        avoid = int(params.get("avoid", type(self)._default("avoid")))
+        self.chunk_size = pairs.chunk_size(n) if avoid and n > 1 else 0
 
     @classmethod
     def _default(cls, name: str) -> float:
@@ -426,41 +409,19 @@ class Flocking(Controller):
         push = [[0, 0] for _ in range(n)]
         if avoid:
             r, R = p["r"], p["R"]
-            if n > 1:
-                # Every pair at once, as vectors: one CasADi call per operation instead of one
-                # per pair (the Python overhead of tracing dominated a large swarm's build).
-                first, second = (k.tolist() for k in np.triu_indices(n, 1))
-                X1 = ca.vertcat(*[q[0] for q in pos])
-                X2 = ca.vertcat(*[q[1] for q in pos])
-                dx, dy = X1[first] - X1[second], X2[first] - X2[second]
-                d2 = ca.fmax(dx * dx + dy * dy, EPS)
-                s, scale = _scaled_sigma(avoid, ca.sqrt(d2), r, R)
-                g = s / d2
-                gx, gy = g * dx, g * dy
-                # Robot i is pushed by +g dx of its pairs (i, j) and by -g dx of (j, i): sums
-                # of slices (an incidence product multiplied every term by +-1: 3 of some 21
-                # operations a pair, the cost of a large swarm's step).
-                ahead = [[] for _ in range(n)]
-                behind = [[] for _ in range(n)]
-                for k, (i, j) in enumerate(zip(first, second, strict=True)):
-                    ahead[i].append(k)
-                    behind[j].append(k)
-
-                def total(v, i):
-                    return ((ca.sum1(v[ahead[i]]) if ahead[i] else 0)
-                            - (ca.sum1(v[behind[i]]) if behind[i] else 0))
-
-                push = [[scale * total(gx, i), scale * total(gy, i)] for i in range(n)]
-            on = p["obstacles"] > 0.5
-            for ox, oy, orad in ((sig.d[a], sig.d[b], sig.d[c]) for a, b, c in self._obst):
-                for i in range(n):
-                    dx, dy = pos[i][0] - ox, pos[i][1] - oy
-                    dc = ca.sqrt(ca.fmax(dx * dx + dy * dy, EPS))
-                    clear = ca.fmax(dc - orad, 1e-3)
-                    g = ca.if_else(ca.logic_and(on, orad > 0),
-                                   sigma(avoid, clear, r, R) / (dc * clear), 0)
-                    push[i][0] += g * dx
-                    push[i][1] += g * dy
+            # Every pair's and obstacle's push in one call of a vector function, which sums
+            # only the pairs on the neighbour lists of this chunk (`pairs`): the same numbers
+            # as the sum over every pair, which it runs without lists (`numeric`).
+            X1 = ca.vertcat(*[q[0] for q in pos])
+            X2 = ca.vertcat(*[q[1] for q in pos])
+            q = sig.chunk
+            if q is None:  # no lists: level 0, every pair
+                q = ca.DM.zeros(pairs.chunk_size(n))
+            obs = [sig.d[j[m]] for m in range(3) for j in self._obst]
+            on = ca.if_else(p["obstacles"] > 0.5, 1, 0)
+            P1, P2 = pairs.push_function(n, avoid, len(self._obst))(
+                X1, X2, t, q, r, R, ca.vertcat(*obs, on))
+            push = [[P1[i], P2[i]] for i in range(n)]
         robot1_leads = p["leader"] > 0.5
         u, dchi, refs = [], [], []
         for i in range(n):
@@ -513,6 +474,24 @@ class Flocking(Controller):
             b1, b2 = xc[3 + PER_ROBOT * i], xc[4 + PER_ROBOT * i]
             out += [dc1, dc2, -b1 / p["tau_b"], -b2 / p["tau_b"]]
         return out
+
+    def chunk_values(self, x, xc, p, seconds):
+        """The neighbour lists (`pairs.neighbours`) for a chunk of ``seconds``: each robot on
+        the straight path of its present velocity (its speed ``|chi| + b1``), within 1 cm plus
+        a quarter of the distance it covers (a turn at up to 8 rad/s at 50 ms chunks)."""
+        n = self.n
+        names = [q.name for q in self.parameters]
+        r, R = float(p[names.index("r")]), float(p[names.index("R")])
+        per = np.asarray(xc[1:], dtype=float).reshape(n, PER_ROBOT)
+        speed = np.hypot(per[:, 0], per[:, 1]) + per[:, 2]
+        poses = np.asarray(x, dtype=float).reshape(n, 3)
+        vel = speed[:, None] * np.column_stack([np.cos(poses[:, 2]), np.sin(poses[:, 2])])
+        margin = 0.01 + 0.25 * np.abs(speed) * seconds
+        ok = np.isfinite(vel).all(axis=1) & np.isfinite(margin)
+        vel[~ok], margin[~ok] = 0.0, 0.0  # the check fails for it: every pair is summed
+        reach = pairs.reach(int(self.params["avoid"]), r, R)
+        return pairs.neighbours(poses[:, :2], vel, margin, reach, float(xc[0]),
+                                seconds).vector()
 
     # -- numbers ---------------------------------------------------------------------------
     def numeric(self) -> ca.Function:
