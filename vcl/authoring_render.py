@@ -37,8 +37,9 @@ _ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
          "--disable-component-update", "--disable-sync", "--no-first-run"]
 #: The tiny page's made-up origin: every request to it is answered by the Renderer itself.
 _ORIGIN = "http://vcl-check.invalid"
-_HARNESS = """<!doctype html><html><head><meta charset="utf-8"></head><body>
-<div id="animation-root" style="width:640px;height:400px"></div>
+_HARNESS = """<!doctype html><html><head><meta charset="utf-8">
+<link rel="stylesheet" href="/static/css/vcl.css"></head><body>
+<div id="animation-root" class="animation-root" style="width:360px"></div>
 <script type="module" src="/check.js"></script></body></html>"""
 _SCRIPT = """import { Animation } from "/static/js/animation.js";
 window.vclAnimation = new Animation(document.getElementById("animation-root"), () => {});
@@ -237,7 +238,8 @@ class Renderer:
             if path.startswith("/static/"):
                 file = (static / path[len("/static/"):]).resolve()
                 if static in file.parents and file.is_file():
-                    kind = "text/javascript" if file.suffix == ".js" else "text/css"
+                    kind = {".js": "text/javascript", ".css": "text/css",
+                            ".svg": "image/svg+xml"}.get(file.suffix, "application/octet-stream")
                     return route.fulfill(body=file.read_bytes(), content_type=kind,
                                          headers=headers)
             return route.fulfill(status=404, body="not found", headers=headers)
