@@ -190,10 +190,38 @@ def test_plant_parameter_change_relinearises():
 
 
 def test_estimator_none_needs_the_state():
-    # The DC motor's current is neither measured nor an output.
-    with pytest.raises(ConfigError, match="estimator"):
-        Simulation(REG.plant("dc_motor")(), REG.controller("mpc")({"row": 1}))
-    Simulation(REG.plant("dc_motor")(), REG.controller("mpc")({"row": 2}))
+    # The DC motor's current is neither measured nor an output: choosing row 1 (estimator
+    # 'none') there is refused, and says what to choose instead.
+    sim = Simulation(REG.plant("dc_motor")(), REG.controller("mpc")({"row": 2}))
+    with pytest.raises(ConfigError, match="choose the standard or the incremental estimator"):
+        sim.set_controller_params({"row": 1})
+    with pytest.raises(ConfigError, match="estimator 'none' needs the plant state"):
+        sim.set_controller_params({"estimator": 0})
+    assert sim.controller.params["row"] == 2
+
+
+@pytest.mark.parametrize("start", ["fopdt", "cstr", None])
+def test_the_default_row_on_a_plant_of_unknown_state_takes_the_standard_estimator(start):
+    """The MPC picked from the list (or kept through a plant swap) at its default row 1,
+    whose estimator needs the state, runs that variant with the standard estimator on the
+    DC motor and the tank cascade, and says so, instead of refusing the lab's defaults."""
+    MPC = REG.controller("mpc")
+    for plant in ("dc_motor", "tank_cascade"):
+        if start is None:
+            sim = Simulation(REG.plant(plant)(), REG.controller("pid")())
+            sim.set_controller(MPC)
+        else:
+            sim = Simulation(REG.plant(start)(), MPC())
+            assert int(sim.controller.params["row"]) == 1
+            sim.set_plant(REG.plant(plant))
+        v = MPC.variant_of(sim.controller.params)
+        row1 = MPC.variant_of(MPC.convert_params(dict(sim.controller.params), {"row": 1})[0])
+        assert (v.estimator, v.method, v.state, v.output) == (
+            "standard", row1.method, row1.state, row1.output)
+        assert any("the MPC runs row" in n and plant in n for n in sim.controller.notes())
+        sim.set_mode("auto")
+        sim.advance(2000)
+        assert np.isfinite(sim.history.table()[1]).all()
 
 
 def test_linear_model_closes_the_loop_as_the_law_does():

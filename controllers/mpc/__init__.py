@@ -54,7 +54,10 @@ form cancels a constant state disturbance) and a **standard** or **incremental**
 equation (the increment form starts from the measured output, so a constant output
 disturbance cancels), and estimates the state with **none** (the plant's state is measured),
 the **standard** estimator (4-13)-(4-15) or the **incremental** one (4-90)-(4-92): 4 × 2 × 2 × 3
-= the 48 rows of Table 4-1, chosen by **row** or by the four choices.
+= the 48 rows of Table 4-1, chosen by **row** or by the four choices. On a plant whose state is
+neither measured nor an output (the DC motor's current, the tank cascade), the default row 1
+and a row kept through a plant swap run with the standard estimator instead of none, as a
+note under the parameters says; choosing estimator none there is refused.
 
 The estimators follow the seed's MATLAB code (B.2.2), which produced the table: the standard
 one uses $u(k-1)$ (the printed $u(k)$ is a misprint) and the incremental one updates $\hat d$ and
@@ -262,6 +265,7 @@ class MPC(Controller):
 
     def __init__(self, params=None, plant=None, structure=None, *, carry=False):
         params = dict(params or {})
+        self._built_notes: list[str] = []
         four = ("method", "state_eq", "output_eq", "estimator")
         if "row" in params and not all(k in params for k in four):
             params = type(self).convert_params(params, {"row": params["row"]})[0]
@@ -280,11 +284,21 @@ class MPC(Controller):
                                      f"of the plant's ({ts_p:g})")
             v = self.variant_of(self.params)
             if v.estimator == "none" and not self._state_known(plant):
-                from vcl import ParameterError
+                if "row" in params and not carry:  # the user's own choice: say why not
+                    from vcl import ParameterError
 
-                raise ParameterError("estimator", f"estimator 'none' needs the plant state, "
-                                     f"which {plant.name} neither measures nor outputs: "
-                                     "choose the standard or the incremental estimator")
+                    raise ParameterError("estimator", f"estimator 'none' needs the plant "
+                                         f"state, which {plant.name} neither measures nor "
+                                         "outputs: choose the standard or the incremental "
+                                         "estimator")
+                # The default row (or the row of the plant left behind) on a plant whose
+                # state is unknown: the same variant with the standard estimator, said.
+                self.params = type(self).convert_params(
+                    self.params, {"estimator": ESTIMATORS.index("standard")})[0]
+                self._built_notes.append(
+                    f"Row {v.row}'s estimator 'none' needs the plant state, which "
+                    f"{plant.name} neither measures nor outputs: the MPC runs row "
+                    f"{int(self.params['row'])}, the same variant with the standard estimator.")
 
     def __copy__(self) -> MPC:
         """A copy (a snapshot's, a lecture fork's) gets its own QP at its next sample: daqp's
@@ -579,7 +593,7 @@ class MPC(Controller):
         return out
 
     def notes(self) -> list[str]:
-        out = [*super().notes(), *self._notes]
+        out = [*super().notes(), *self._built_notes, *self._notes]
         if self._bounded:
             out.append("The Analysis tab shows the unconstrained law: while a bound is active "
                        "the real loop differs from it.")
