@@ -109,7 +109,7 @@ def page_state(sim: Any) -> dict[str, Any]:
     return d
 
 
-def _frames(sim: Any, n: int = 20) -> tuple[list[str], list[list[float]]]:
+def _frames(sim: Any, n: int = 8) -> tuple[list[str], list[list[float]]]:
     """The columns and the last ``n`` recorded rows of ``sim`` (a short run when it has
     none: ``--steps 0``)."""
     import numpy as np
@@ -185,7 +185,11 @@ class Renderer:
                 context = browser.new_context(viewport={"width": 1280, "height": 720})
                 self._route(context)
                 self._started.set_result(None)
-                self._loop(context)
+                # While the modules are checked: the page opened, and what `page_state`
+                # imports, so that a draw is only the drawing.
+                spare = self._open(context)
+                from . import export  # noqa: F401
+                self._loop(context, spare)
                 browser.close()
         except Exception as exc:  # noqa: BLE001 - the driver itself failed
             if not self._started.done():
@@ -193,16 +197,39 @@ class Renderer:
                                          f"({exc})")
             self._fail_pending(exc)
 
-    def _loop(self, context: Any) -> None:
+    def _loop(self, context: Any, spare: Any) -> None:
         while True:
-            job = self._jobs.get()
+            try:
+                # With no page ready, a moment's wait for the next plant, else one is opened
+                # for it (a check that is over says so within that moment).
+                job = self._jobs.get(timeout=None if spare is not None else 0.05)
+            except queue.Empty:
+                spare = self._open(context)
+                continue
             if job is None:
                 return
             done, (cls, sim) = job
+            page, spare = spare or self._open(context), None
             try:
-                done.set_result(self._draw(context, cls, sim))
+                done.set_result(self._draw(page, cls, sim))
             except Exception as exc:  # noqa: BLE001 - handed to the caller
                 done.set_exception(exc)
+            finally:
+                page.close()
+
+    def _open(self, context: Any) -> Any:
+        """A new page at the tiny page, its animation loader ready, noting what it says."""
+        page = context.new_page()
+        page.vcl_errors = errors = []  # type: ignore[attr-defined]
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.on("console", lambda m: errors.append(m.text)
+                if m.type in ("error", "warning") and "animation" in m.text else None)
+        try:
+            page.goto(_ORIGIN + "/", timeout=self.timeout * 1000)
+            page.wait_for_function("() => window.vclAnimation", timeout=self.timeout * 1000)
+        except Exception as exc:  # noqa: BLE001 - said by the draw that uses this page
+            errors.append(f"the page did not load ({str(exc).splitlines()[0]})")
+        return page
 
     def _fail_pending(self, exc: BaseException) -> None:
         while True:
@@ -246,28 +273,19 @@ class Renderer:
 
         context.route(f"{_ORIGIN}/**", answer)
 
-    def _draw(self, context: Any, cls: type, sim: Any) -> str | None:
+    def _draw(self, page: Any, cls: type, sim: Any) -> str | None:
         self._animations[cls.name] = cls.animation
         columns, rows = _frames(sim)
         state = page_state(sim)
-        plant = state["plant_info"]
-        page = context.new_page()
-        errors: list[str] = []
-        page.on("pageerror", lambda e: errors.append(str(e)))
-        page.on("console", lambda m: errors.append(m.text)
-                if m.type in ("error", "warning") and "animation" in m.text else None)
-        try:
-            page.goto(_ORIGIN + "/", timeout=self.timeout * 1000)
-            page.wait_for_function("() => window.vclAnimation", timeout=self.timeout * 1000)
-            # JSON first: a value the page's JSON would not carry fails here, not in Chromium.
-            args = json.loads(json.dumps([plant, state, columns, rows]))
-            ready = page.evaluate(_DRAW, args)
-            if not ready:
-                errors.append("the page did not mount it")
-        except Exception as exc:  # noqa: BLE001 - the page never got there: say where it stopped
-            errors.append(f"the page did not show it ({str(exc).splitlines()[0]})")
-        finally:
-            page.close()
+        errors: list[str] = page.vcl_errors
+        if not errors:
+            try:
+                # JSON first: a value the page's JSON would not carry fails here.
+                args = json.loads(json.dumps([state["plant_info"], state, columns, rows]))
+                if not page.evaluate(_DRAW, args):
+                    errors.append("the page did not mount it")
+            except Exception as exc:  # noqa: BLE001 - the page never got there: say where
+                errors.append(f"the page did not show it ({str(exc).splitlines()[0]})")
         if errors:
             return f"the animation fails in Chromium: {errors[0].splitlines()[0]}"
         return None
