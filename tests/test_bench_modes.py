@@ -70,3 +70,18 @@ def test_bench_refuses_a_soak_of_no_sessions(capsys):
     with pytest.raises(SystemExit):
         main(["bench", "--soak", "--soak-sessions", "0"])
     assert "--soak-sessions" in capsys.readouterr().err
+
+
+def test_engine_mode_compares_the_buffer_with_dm_on_the_same_numbers(capsys):
+    """`vcl bench --engine`: the buffered call and the DM call of a period's function give the
+    same numbers to the last bit (the figure docs/architecture.md quotes would be void
+    otherwise), and a mapped call over the sessions answers for each of them."""
+    from vcl.bench_engine import engine_bench
+
+    f = engine_bench(repeats=1, calls=5, sessions=4)
+    assert f.identical and f.mapped_identical and f.steps == 50 and f.sessions == 4
+    assert min(f.period_us, f.buffer_us, f.dm_us, f.per_session_us, f.mapped_us) > 0
+    assert 0 < f.casadi_share < 1
+    assert main(["bench", "--engine", "--quick", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["engine"]["identical"] is True and out["machine"]["cpus"]

@@ -80,6 +80,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     m.add_argument("--swarm-browser", type=int, default=0, metavar="N",
                    help="with --swarm: also the arena's frames per second with N robots in "
                    "headless Chromium (needs playwright)")
+    m.add_argument("--engine", action="store_true",
+                   help="one period of DC motor + PID in the engine: the whole period, its "
+                   "compiled function through the buffer and through DM, and a call per "
+                   "session against one mapped call over 100 sessions (no server)")
     m.add_argument("--mpc", action="store_true",
                    help="one MPC sample on the CSTR (unconstrained, constrained, with soft "
                    "output bounds) and the Table 4-1 replication's time")
@@ -128,6 +132,13 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.mpc:
         return _mpc(args, progress)
+    if args.engine:
+        from ..bench_engine import engine_bench, format_engine
+
+        res = engine_bench(repeats=3 if args.quick else 7, progress=progress)
+        out = {"engine": res.as_dict(), "machine": machine()}
+        print(json.dumps(out, indent=2) if args.json else format_engine(res))
+        return 0
     if args.swarm:
         from ..bench_swarm import main as swarm_main
 

@@ -1,0 +1,143 @@
+"""What a period of one session costs in the engine, and what the alternatives measured against
+the engine's choices cost (`vcl bench --engine`; docs/architecture.md quotes a kept run).
+
+On DC motor + PID in Auto following a sine set point, a period of 50 steps of 1 ms:
+
+* the whole period (`vcl.engine.Simulation.advance`), wall clock and CPU;
+* the compiled function of that period alone, called as the engine calls it (through its
+  buffer, `vcl.compile.Evaluation`) and through CasADi's DM conversion, which the buffer
+  replaced; the two must give the same numbers to the last bit;
+* the same function for a class of sessions: one buffered call per session against one call
+  of CasADi's ``map`` over all of them, per session (batched stepping's premise).
+
+Each figure is CPU time of this process (the period's also wall clock), the median of several
+repeats, the figures compared timed in turn within each repeat: a ratio holds on a loaded
+machine where the wall-clock figures do not.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from .compile import Evaluation
+from .signals import Signal
+
+__all__ = ["EngineFigures", "engine_bench", "format_engine"]
+
+
+@dataclass(frozen=True)
+class EngineFigures:
+    """Microseconds (medians of ``repeats``), per period of ``steps`` steps."""
+
+    steps: int
+    repeats: int
+    sessions: int
+    period_us: float  # Simulation.advance, wall clock
+    period_cpu_us: float  # the same, CPU time of this process (as are the figures below)
+    buffer_us: float  # the period's compiled function through its buffer
+    dm_us: float  # the same function through a DM argument and result
+    identical: bool  # the buffer's and the DM's results agree to the last bit
+    per_session_us: float  # one buffered call per session, per session
+    mapped_us: float  # one mapped call over every session, per session
+    mapped_identical: bool  # the mapped call's results are the calls' one by one, to the bit
+
+    @property
+    def casadi_share(self) -> float:
+        """The compiled function's part of a period's CPU."""
+        return self.buffer_us / self.period_cpu_us
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self) | {"casadi_share": self.casadi_share}
+
+
+def _medians_us(fns: list[Callable[[], object]], calls: int, repeats: int,
+                clock: Callable[[], float] = time.process_time) -> list[float]:
+    """Microseconds a call of each of ``fns``, medians of ``repeats``, the functions timed in
+    turn within each repeat (so that a change of the machine's load shows in all of them)."""
+    runs: list[list[float]] = [[] for _ in fns]
+    for _ in range(repeats):
+        for fn, out in zip(fns, runs, strict=True):
+            t0 = clock()
+            for _ in range(calls):
+                fn()
+            out.append((clock() - t0) / calls * 1e6)
+    return [statistics.median(r) for r in runs]
+
+
+def engine_bench(repeats: int = 7, calls: int = 500, sessions: int = 100,
+                 progress: Callable[[str], None] = lambda s: None) -> EngineFigures:
+    """Measure the figures of `EngineFigures` (in this process, no server)."""
+    from .bench import bench_simulation
+
+    sim = bench_simulation()
+    sim.set_signal("setpoint:omega", Signal("sine", amplitude=1.0, period=5.0))
+    steps = sim.settings.period_steps
+    progress("a period of DC motor + PID ...")
+    for _ in range(200):  # past the step's start, every chunk shape packed
+        sim.advance(steps)
+    period, = _medians_us([lambda: sim.advance(steps)], calls, repeats, time.perf_counter)
+    period_cpu, = _medians_us([lambda: sim.advance(steps)], calls, repeats)
+
+    # The function and argument of the period the engine calls: the one it called last.
+    seen: list[tuple[Evaluation, np.ndarray]] = []
+    call = Evaluation.__call__
+
+    def spy(self: Evaluation, parts: list[Any]) -> np.ndarray:
+        seen.append((self, np.concatenate(parts)))
+        return call(self, parts)
+
+    Evaluation.__call__ = spy  # type: ignore[method-assign]
+    try:
+        sim.advance(steps)
+    finally:
+        Evaluation.__call__ = call  # type: ignore[method-assign]
+    ev, arg = seen[-1]
+    progress("its compiled function, through the buffer and through DM ...")
+    by_buffer = ev([arg])
+    by_dm = np.asarray(ev.fn(ca.DM(arg))).ravel()
+    identical = bool(np.array_equal(by_buffer, by_dm))
+    buffer_us, dm_us = _medians_us([lambda: ev([arg]),
+                                    lambda: np.asarray(ev.fn(ca.DM(arg))).ravel()],
+                                   calls, repeats)
+
+    progress(f"{sessions} sessions: a call each, or one mapped call ...")
+    # Each session its own state: the argument's first entries are z0.
+    args = np.repeat(arg[:, None], sessions, axis=1)
+    nz = sim.x.size + sim.xc.size
+    args[:nz] += np.linspace(0.0, 1e-3, sessions)[None, :]
+    columns = [np.ascontiguousarray(args[:, j]) for j in range(sessions)]
+    mapped = Evaluation(ev.fn.map(sessions))
+    flat = [args.ravel(order="F")]
+    one_by_one = np.stack([ev([c]) for c in columns], axis=1)
+    mapped_identical = bool(np.array_equal(mapped(flat).reshape(one_by_one.shape, order="F"),
+                                           one_by_one))
+    rounds = max(1, 4 * calls // sessions)
+    each, together = (us / sessions for us in _medians_us(
+        [lambda: [ev([c]) for c in columns], lambda: mapped(flat)], rounds, repeats))
+    return EngineFigures(steps=steps, repeats=repeats, sessions=sessions, period_us=period,
+                         period_cpu_us=period_cpu, buffer_us=buffer_us, dm_us=dm_us,
+                         identical=identical, per_session_us=each, mapped_us=together,
+                         mapped_identical=mapped_identical)
+
+
+def format_engine(f: EngineFigures) -> str:
+    return "\n".join([
+        f"A period ({f.steps} steps, DC motor + PID in Auto, sine set point), medians of "
+        f"{f.repeats}:",
+        f"  Simulation.advance:                 {f.period_cpu_us:8.1f} us CPU "
+        f"({f.period_us:.1f} us wall clock)",
+        f"  its compiled function (buffer):     {f.buffer_us:8.1f} us "
+        f"({100 * f.casadi_share:.0f} % of the period's CPU)",
+        f"  the same through DM:                {f.dm_us:8.1f} us "
+        f"({'bit-identical' if f.identical else 'DIFFERENT results'})",
+        f"  {f.sessions} sessions, a call each:       {f.per_session_us:8.1f} us a session",
+        f"  {f.sessions} sessions, one mapped call:   {f.mapped_us:8.1f} us a session "
+        f"({'bit-identical' if f.mapped_identical else 'DIFFERENT results'})",
+    ])
