@@ -40,28 +40,28 @@ export default function create(root, ctx) {
   const showZones = check("r and R zones", true);
   const showRefs = check("references and path", true);
   const showLabels = check("robot numbers", true);
-  const drawBtn = document.createElement("button");
-  drawBtn.type = "button";
-  drawBtn.textContent = "Draw path";
-  drawBtn.setAttribute("aria-pressed", "false");
-  drawBtn.title = "Then draw a closed path on the arena with the mouse: the leader follows it";
-  bar.append(drawBtn);
-  drawBtn.addEventListener("click", () => {
-    const on = drawBtn.getAttribute("aria-pressed") !== "true";
-    drawBtn.setAttribute("aria-pressed", String(on));
-    el.style.cursor = on ? "crosshair" : "";
-  });
+  // A toggle button: pressed or not (aria-pressed), its text its accessible name.
+  const toggle = (text, title, onChange) => {
+    const b = document.createElement("button");
+    b.type = "button";
+    b.textContent = text;
+    b.title = title;
+    b.setAttribute("aria-pressed", "false");
+    bar.append(b);
+    b.addEventListener("click", () => {
+      const on = b.getAttribute("aria-pressed") !== "true";
+      b.setAttribute("aria-pressed", String(on));
+      if (onChange) onChange(on);
+    });
+    return b;
+  };
+  const drawBtn = toggle("Draw path",
+    "Then draw a closed path on the arena with the mouse: the leader follows it",
+    (on) => { el.style.cursor = on ? "crosshair" : ""; });
   // With it pressed, dragging a robot (or its reference mark) moves its place in the
   // formation instead of carrying it: its offset (the Controller tab's δ fields by keyboard).
-  const offsetBtn = document.createElement("button");
-  offsetBtn.type = "button";
-  offsetBtn.textContent = "Drag offsets";
-  offsetBtn.setAttribute("aria-pressed", "false");
-  offsetBtn.title = "Then drag a robot to where its reference should be: its formation offset follows";
-  bar.append(offsetBtn);
-  offsetBtn.addEventListener("click", () => {
-    offsetBtn.setAttribute("aria-pressed", String(offsetBtn.getAttribute("aria-pressed") !== "true"));
-  });
+  const offsetBtn = toggle("Drag offsets",
+    "Then drag a robot to where its reference should be: its formation offset follows");
   const trailLabel = document.createElement("label");
   const trailSel = document.createElement("select");
   for (const [v, text] of TRAILS) trailSel.append(new Option(text, v, v === "5", v === "5"));
@@ -496,6 +496,18 @@ export default function create(root, ctx) {
     return { refs, P, path: path.map(([x, y]) => [x + shift[0], y + shift[1]]), c };
   }
 
+  function drawObstacles(values, key) {
+    gObst._key = key;
+    gObst.replaceChildren();
+    for (let k = 1; k <= 3; k++) {
+      const rad = values[`o${k}_r`];
+      if (!(rad > 0)) continue;
+      const disc = svg("circle", { class: "obstacle", "data-obstacle": k, cx: X(values[`o${k}_x`]), cy: Y(values[`o${k}_y`]), r: rad * s, fill: "#7f8a99", "fill-opacity": 0.55, stroke: "#3f4957", "stroke-width": 2, style: "cursor:grab" });
+      disc.addEventListener("pointerdown", (ev) => startDrag(ev, { obstacle: k }));
+      gObst.append(disc);
+    }
+  }
+
   function redraw() { if (last.state) draw(last.values, last.state); }
 
   function draw(values, state) {
@@ -580,15 +592,9 @@ export default function create(root, ctx) {
         setA(rb.trail, "points", "");
       }
     }
-    // obstacles
-    gObst.replaceChildren();
-    for (let k = 1; k <= 3; k++) {
-      const rad = values[`o${k}_r`];
-      if (!(rad > 0)) continue;
-      const disc = svg("circle", { class: "obstacle", "data-obstacle": k, cx: X(values[`o${k}_x`]), cy: Y(values[`o${k}_y`]), r: rad * s, fill: "#7f8a99", "fill-opacity": 0.55, stroke: "#3f4957", "stroke-width": 2, style: "cursor:grab" });
-      disc.addEventListener("pointerdown", (ev) => startDrag(ev, { obstacle: k }));
-      gObst.append(disc);
-    }
+    // obstacles, rebuilt only when one moves or changes size
+    const obstKey = [1, 2, 3].map((k) => [values[`o${k}_x`], values[`o${k}_y`], values[`o${k}_r`]].join()).join(";") + s;
+    if (obstKey !== gObst._key) drawObstacles(values, obstKey);
     // references and the leader's path
     const ref = references(values, state);
     gPath.replaceChildren();
@@ -603,12 +609,13 @@ export default function create(root, ctx) {
         const [x, y] = pos[k];
         const [qx, qy] = ref.refs[k];
         const e = 9;
-        rb.ref.setAttribute("d", showRefs.checked ? `M${X(qx) - e} ${Y(qy) - e} L${X(qx) + e} ${Y(qy) + e} M${X(qx) - e} ${Y(qy) + e} L${X(qx) + e} ${Y(qy) - e}` : "");
+        const ax = X(qx), ay = Y(qy);
+        setA(rb.ref, "d", showRefs.checked ? `M${(ax - e).toFixed(1)} ${(ay - e).toFixed(1)} L${(ax + e).toFixed(1)} ${(ay + e).toFixed(1)} M${(ax - e).toFixed(1)} ${(ay + e).toFixed(1)} L${(ax + e).toFixed(1)} ${(ay - e).toFixed(1)}` : "");
         if (Number.isFinite(x)) { sum += (x - qx) ** 2 + (y - qy) ** 2; m += 1; }
       });
       ferr = m ? Math.sqrt(sum / m) : null;
     } else {
-      robots.forEach((rb) => rb.ref.setAttribute("d", ""));
+      robots.forEach((rb) => setA(rb.ref, "d", ""));
     }
     // readouts
     fields.t.textContent = `${fmt(t)} s`;

@@ -156,8 +156,32 @@ def _mpc(d: dict[str, Any]) -> str:
         ("figure", "median (wall clock)", "median (CPU)", "target"), rows)
 
 
+def _swarm(d: dict[str, Any]) -> str:
+    law = d.get("law") or {}
+    shape = ("V", "line abreast", "grid", "ring")[int(law.get("shape", 0))]
+    turning = "non-rotating" if law.get("formation") == 0 else "turned by robot 1's heading"
+    what = (f"`vcl bench --swarm` (flocking, {shape} formation {turning}, dt = 1 ms, measured "
+            f"from t = {d.get('settle', 1.0):g} s, medians of {d.get('runs', 1)} stretches of 3 s)")
+    avoid = ("none", "nonsmooth", "smooth", "hard switch")
+    figs = d["engine"]
+    rows = [(str(f["n"]), avoid[f["avoid"]], f"{f['realtime']:.2f}x", f"{f['realtime_cpu']:.2f}x",
+             f"{f['instructions_per_step']:,}", f"{f['build_s']:.1f} s", f"{f['warm_s']:.1f} s")
+            for f in figs]
+    lines = [_stamp(d, what), "", _table(("robots", "avoidance", "real time (wall clock)",
+                                          "per CPU second", "instructions a step", "build",
+                                          "warm-up"), rows), ""]
+    for a in sorted({f["avoid"] for f in figs}):
+        mine = [f for f in figs if f["avoid"] == a]
+        wall = [f["n"] for f in mine if f["realtime"] >= 1.0]
+        cpu = [f["n"] for f in mine if f["realtime_cpu"] >= 1.0]
+        lines.append(f"- Avoidance {avoid[a]}: the largest number of robots measured at real "
+                     f"time: {max(wall) if wall else 'none'} (per CPU second: "
+                     f"{max(cpu) if cpu else 'none'}).")
+    return "\n".join(lines)
+
+
 _RENDER: dict[str, Callable[[dict[str, Any]], str]] = {
-    "capacity": _capacity, "soak": _soak, "abuse": _abuse, "mpc": _mpc}
+    "capacity": _capacity, "soak": _soak, "abuse": _abuse, "mpc": _mpc, "swarm": _swarm}
 
 
 def render(name: str, folder: Path = FIGURES) -> str:

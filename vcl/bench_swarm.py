@@ -2,12 +2,15 @@
 headless Chromium. ``vcl bench --swarm`` or ``python -m vcl.bench_swarm [--n 10,50,100]
 [--runs 3] [--browser N] [--json]``.
 
-Engine: for each number of robots, the time to build the flocking law and compile the RK4 step
-(the whole period is one flat CasADi program), the time to warm every chunk shape, and the
-real-time factor of one session at dt = 1 ms (simulated seconds per wall-clock second, and per
-CPU second of the process, which a loaded machine does not change much), after a first simulated
-second, with the default smooth avoidance (every pair) and without avoidance: medians of
-``--runs`` stretches of 3 s, and the largest N measured that kept real time.
+Engine: for each number of robots, the time to build the flocking law and compile the RK4 step,
+the time to warm every chunk shape, and the real-time factor of one session at dt = 1 ms
+(simulated seconds per wall-clock second, and per CPU second of the process, which a loaded
+machine does not change much), after ``--settle`` simulated seconds (default 1), with the
+default smooth avoidance and without avoidance: medians of ``--runs`` stretches of 3 s, and the
+largest N measured that kept real time. The pairwise push acts for every pair, but only the
+pairs on the neighbour lists made before each chunk are computed, the others' terms being exactly
+0 (controllers/flocking/pairs.py): how many those are depends on the formation and how fast its
+robots move (``--shape``, ``--fixed``, ``--settle``).
 
 Browser: the real page on a real server, the swarm of N robots on a grid in Manual (frames come
 at the server's 20 a second whatever the real-time factor; the arena redraws every robot, zone,
@@ -49,9 +52,14 @@ class EngineFigure:
     max_rss_mib: float
 
 
-def engine_figure(n: int, avoid: int, seconds: float = 3.0, runs: int = 1) -> EngineFigure:
+def engine_figure(n: int, avoid: int, seconds: float = 3.0, runs: int = 1,
+                  law: dict[str, float] | None = None, settle: float = 1.0) -> EngineFigure:
     """Build and warm once, then ``runs`` measured stretches of ``seconds`` each (a fresh
-    session each, the compiled program shared): the real-time factors are their medians."""
+    session each, the compiled program shared): the real-time factors are their medians.
+    ``law``: flocking parameters beyond ``avoid`` (a formation's shape...); ``settle``: the
+    simulated seconds run before each stretch is measured (the robots close on their formation
+    from the start's grid meanwhile, some at hundreds of m/s: the neighbour lists then hold
+    more robots, or every pair is summed)."""
     from .engine import Simulation
     from .registry import default_registry
 
@@ -59,7 +67,7 @@ def engine_figure(n: int, avoid: int, seconds: float = 3.0, runs: int = 1) -> En
 
     def session() -> Simulation:
         sim = Simulation(reg.plant("swarm")({"N": n}),
-                         reg.controller("flocking")({"avoid": avoid}))
+                         reg.controller("flocking")({"avoid": avoid, **(law or {})}))
         sim.set_mode("auto")
         return sim
 
@@ -74,7 +82,7 @@ def engine_figure(n: int, avoid: int, seconds: float = 3.0, runs: int = 1) -> En
         if k:
             sim = session()
             sim.prepare()
-        sim.advance(1000)
+        sim.advance(round(settle * 1000))
         t3, c3 = time.perf_counter(), time.process_time()
         sim.advance(round(seconds * 1000))
         t4, c4 = time.perf_counter(), time.process_time()
@@ -178,13 +186,26 @@ def main(argv: list[str] | None = None) -> int:
                     help="also time the arena with N robots in headless Chromium")
     ap.add_argument("--tab", default=None, help="the page's tab shown while the arena is timed")
     ap.add_argument("--runs", type=int, default=3, help="measured stretches per N (medians)")
+    ap.add_argument("--shape", type=int, default=None,
+                    help="the formation's shape (flocking's 'shape': 0 V, 1 abreast, 2 grid, "
+                         "3 ring; default the law's, the V)")
+    ap.add_argument("--settle", type=float, default=1.0,
+                    help="simulated seconds before each measured stretch (default 1)")
+    ap.add_argument("--fixed", action="store_true",
+                    help="a non-rotating formation (default the law's: turned by robot 1's "
+                         "heading, which whips a long V's tail round at tens of m/s)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
-    out: dict[str, Any] = {"engine": []}
+    law: dict[str, float] = {}
+    if args.shape is not None:
+        law["shape"] = args.shape
+    if args.fixed:
+        law["formation"] = 0
+    out: dict[str, Any] = {"engine": [], "law": law, "runs": args.runs, "settle": args.settle}
     figures = []
     for n in (int(k) for k in args.n.split(",") if k):
         for avoid in (int(a) for a in args.avoid.split(",") if a):
-            fig = engine_figure(n, avoid, runs=args.runs)
+            fig = engine_figure(n, avoid, runs=args.runs, law=law, settle=args.settle)
             figures.append(fig)
             out["engine"].append(asdict(fig))
             if not args.json:
@@ -201,6 +222,9 @@ def main(argv: list[str] | None = None) -> int:
                   f"frames/s drawn, update median {fig.median_ms} ms, p90 {fig.p90_ms} ms, "
                   f"main thread busy {fig.main_thread_ms_per_s:.0f} ms/s")
     if args.json:
+        from .bench_docs import machine
+
+        out["machine"] = machine()
         print(json.dumps(out))
     return 0
 

@@ -477,8 +477,9 @@ class Flocking(Controller):
 
     def chunk_values(self, x, xc, p, seconds):
         """The neighbour lists (`pairs.neighbours`) for a chunk of ``seconds``: each robot on
-        the straight path of its present velocity (its speed ``|chi| + b1``), within 1 cm plus
-        a quarter of the distance it covers (a turn at up to 8 rad/s at 50 ms chunks)."""
+        the straight path of its present velocity (its speed ``|chi| + b1``), within 2 cm plus
+        half the distance it covers (at a steady speed, a turn at up to 16 rad/s over a 50 ms
+        chunk; a robot that strays further makes the step sum every pair until the next)."""
         n = self.n
         names = [q.name for q in self.parameters]
         r, R = float(p[names.index("r")]), float(p[names.index("R")])
@@ -486,7 +487,7 @@ class Flocking(Controller):
         speed = np.hypot(per[:, 0], per[:, 1]) + per[:, 2]
         poses = np.asarray(x, dtype=float).reshape(n, 3)
         vel = speed[:, None] * np.column_stack([np.cos(poses[:, 2]), np.sin(poses[:, 2])])
-        margin = 0.01 + 0.25 * np.abs(speed) * seconds
+        margin = 0.02 + 0.5 * np.abs(speed) * seconds
         ok = np.isfinite(vel).all(axis=1) & np.isfinite(margin)
         vel[~ok], margin[~ok] = 0.0, 0.0  # the check fails for it: every pair is summed
         reach = pairs.reach(int(self.params["avoid"]), r, R)

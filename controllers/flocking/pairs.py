@@ -59,9 +59,9 @@ def scaled_sigma(kind: int, d, r, R):
 
 
 #: The lengths a robot's neighbour list may have: the shortest that holds every robot's
-#: neighbours is used (a formation needs 4; 200 robots strewn over 6 x 4 m, some 40), and
-#: beyond the longest every pair.
-CAPACITIES = (4, 12, 40)
+#: neighbours is used (a V needs 4; a grid at 0.5 m within the smooth map's reach of 1.1 m,
+#: some 20; 200 robots strewn over 6 x 4 m, some 40), and beyond the longest every pair.
+CAPACITIES = (4, 8, 16, 24, 40)
 
 
 def capacities(n: int) -> tuple[int, ...]:
