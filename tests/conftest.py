@@ -54,12 +54,44 @@ def start_server(
         yield server.url
 
 
+class _SharedServers:
+    """The servers of `live_server`: one per set of options, started when a module first asks
+    for it and kept until the test run ends.
+
+    Every start imports the lab and compiles its default structure (4 to 10 s on a busy
+    2-core machine); some thirty modules ask for the plain server alone. Sessions are private
+    to their connection, so modules sharing a server do not see each other's runs; a test that
+    needs a server of its own (its log, its slots, a kill) uses `start_server`.
+    """
+
+    def __init__(self) -> None:
+        self._stack = contextlib.ExitStack()
+        self._urls: dict[str, str] = {}
+
+    def url(self, opts: dict[str, Any]) -> str:
+        key = json.dumps(opts, sort_keys=True, default=str)
+        if key not in self._urls:
+            self._urls[key] = self._stack.enter_context(start_server(**opts))
+        return self._urls[key]
+
+    def close(self) -> None:
+        self._stack.close()
+
+
+@pytest.fixture(scope="session")
+def _shared_servers() -> Iterator[_SharedServers]:
+    servers = _SharedServers()
+    try:
+        yield servers
+    finally:
+        servers.close()
+
+
 @pytest.fixture(scope="module")
-def live_server(request: pytest.FixtureRequest) -> Iterator[str]:
-    """Base URL of a real server for the tests of one module (see the module docstring)."""
-    opts = dict(getattr(request, "param", None) or {})
-    with start_server(**opts) as url:
-        yield url
+def live_server(request: pytest.FixtureRequest, _shared_servers: _SharedServers) -> str:
+    """Base URL of a real server for the tests of one module (see the module docstring),
+    shared with the other modules that ask for the same options."""
+    return _shared_servers.url(dict(getattr(request, "param", None) or {}))
 
 
 def _reject_constant(name: str) -> float:
