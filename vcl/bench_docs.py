@@ -156,6 +156,27 @@ def _mpc(d: dict[str, Any]) -> str:
         ("figure", "median (wall clock)", "median (CPU)", "target"), rows)
 
 
+def _engine(d: dict[str, Any]) -> str:
+    e = d["engine"]
+    n = e["sessions"]
+    same = "the same numbers to the last bit"
+    rows = [
+        (f"a period of {e['steps']} steps (`Simulation.advance`)", f"{e['period_cpu_us']:.0f} µs",
+         f"{e['period_us']:.0f} µs wall clock"),
+        ("its compiled function, through its buffer (`vcl.compile.Evaluation`)",
+         f"{e['buffer_us']:.0f} µs", f"{100 * e['casadi_share']:.0f} % of the period"),
+        ("the same function through DM", f"{e['dm_us']:.0f} µs",
+         same if e["identical"] else "DIFFERENT numbers"),
+        (f"{n} sessions, a buffered call each", f"{e['per_session_us']:.0f} µs a session", ""),
+        (f"{n} sessions, one call of CasADi's `map`", f"{e['mapped_us']:.0f} µs a session",
+         (same if e["mapped_identical"] else "DIFFERENT numbers")
+         + f"; {100 * (1 - e['mapped_us'] / e['per_session_us']):.0f} % less"),
+    ]
+    what = (f"`vcl bench --engine` (DC motor + PID in Auto, sine set point; CPU time, medians "
+            f"of {e['repeats']}, compared figures timed in turn)")
+    return _stamp(d, what) + "\n\n" + _table(("figure", "CPU", "note"), rows)
+
+
 def _swarm(d: dict[str, Any]) -> str:
     law = d.get("law") or {}
     shape = ("V", "line abreast", "grid", "ring")[int(law.get("shape", 0))]
@@ -181,7 +202,8 @@ def _swarm(d: dict[str, Any]) -> str:
 
 
 _RENDER: dict[str, Callable[[dict[str, Any]], str]] = {
-    "capacity": _capacity, "soak": _soak, "abuse": _abuse, "mpc": _mpc, "swarm": _swarm}
+    "capacity": _capacity, "soak": _soak, "abuse": _abuse, "mpc": _mpc, "swarm": _swarm,
+    "engine": _engine}
 
 
 def render(name: str, folder: Path = FIGURES) -> str:
