@@ -477,17 +477,23 @@ class Flocking(Controller):
 
     def chunk_values(self, x, xc, p, seconds):
         """The neighbour lists (`pairs.neighbours`) for a chunk of ``seconds``: each robot on
-        the straight path of its present velocity (its speed ``|chi| + b1``), within 2 cm plus
-        half the distance it covers (at a steady speed, a turn at up to 16 rad/s over a 50 ms
-        chunk; a robot that strays further makes the step sum every pair until the next)."""
+        the straight path of its present velocity, within a margin of 1 cm plus twice what its
+        present acceleration would take it off that path (``a T^2``, with ``|a| <= |chi'| +
+        |v1 v2|`` from the law at the chunk's start, without set points or obstacles); a robot
+        that strays further makes the step sum every pair until the next chunk."""
         n = self.n
         names = [q.name for q in self.parameters]
         r, R = float(p[names.index("r")]), float(p[names.index("R")])
         per = np.asarray(xc[1:], dtype=float).reshape(n, PER_ROBOT)
-        speed = np.hypot(per[:, 0], per[:, 1]) + per[:, 2]
         poses = np.asarray(x, dtype=float).reshape(n, 3)
-        vel = speed[:, None] * np.column_stack([np.cos(poses[:, 2]), np.sin(poses[:, 2])])
-        margin = 0.02 + 0.5 * np.abs(speed) * seconds
+        nr = len(self.structure.cvs)
+        nd = sum(1 for v in self.plant.disturbances if v.measured)
+        u, _, dchi = self.numeric()(xc, x, np.zeros(nr), np.zeros(nd), p)
+        u = np.asarray(u, dtype=float).reshape(n, 2) + per[:, 2:4]
+        dchi = np.asarray(dchi, dtype=float).reshape(n, 2)
+        vel = u[:, :1] * np.column_stack([np.cos(poses[:, 2]), np.sin(poses[:, 2])])
+        accel = np.hypot(dchi[:, 0], dchi[:, 1]) + np.abs(u[:, 0] * u[:, 1])
+        margin = 0.01 + accel * seconds**2
         ok = np.isfinite(vel).all(axis=1) & np.isfinite(margin)
         vel[~ok], margin[~ok] = 0.0, 0.0  # the check fails for it: every pair is summed
         reach = pairs.reach(int(self.params["avoid"]), r, R)
@@ -496,7 +502,8 @@ class Flocking(Controller):
 
     # -- numbers ---------------------------------------------------------------------------
     def numeric(self) -> ca.Function:
-        """``(xc, x, r, d, p) -> (u without offsets, reference velocities (2N))``."""
+        """``(xc, x, r, d, p) -> (u without offsets, reference velocities (2N), d(chi)/dt
+        (2N))``, every pair summed."""
         if self._numeric is None:
             plant = self.plant
             xc = ca.SX.sym("xc", self.nx)
@@ -506,10 +513,11 @@ class Flocking(Controller):
             d = ca.SX.sym("d", nd)
             ps = {q.name: ca.SX.sym(q.name) for q in self.parameters}
             sig = Signals(r=r, y=None, bias=None, d=d, x=x)
-            u, _, ref = self.law(xc, sig, ps)
+            u, dchi, ref = self.law(xc, sig, ps)
             vr = [c for _, v in ref["refs"] for c in v]
             self._numeric = ca.Function("flock", [xc, x, r, d, ca.vertcat(*ps.values())],
-                                        [ca.vertcat(*u), ca.vertcat(*vr)])
+                                        [ca.vertcat(*u), ca.vertcat(*vr),
+                                         ca.vertcat(*[c for pair in dchi for c in pair])])
         return self._numeric
 
     def initial_state(self, sig: Signals, p, dt):
@@ -526,7 +534,7 @@ class Flocking(Controller):
         d = np.asarray(sig.d if sig.d is not None else np.zeros(0), dtype=float)
         if not carried:
             if p["bumpless"]:
-                _, vr = self.numeric()(xc, x, r, d, pv)
+                _, vr, _ = self.numeric()(xc, x, r, d, pv)
                 vr = np.asarray(vr).reshape(n, 2)
                 for i in range(n):
                     v = vr[i]
