@@ -51,3 +51,17 @@ def test_a_changed_run_is_found_and_rewritten(tmp_path):
     assert docs / path.name in update_docs(docs, figures)
     assert dict(blocks((docs / path.name).read_text(encoding="utf-8")))[name] == render(
         name, figures)
+
+
+def test_what_architecture_md_says_of_the_engine_holds_in_its_kept_run():
+    """docs/architecture.md argues from the engine's figures without repeating them: the DM
+    conversion the buffer replaced cost more than the arithmetic it wrapped, a mapped call over
+    the sessions saves a small part of their calls, and the compiled function is a small part
+    of a period. Each claim against the run figures.md quotes."""
+    e = json.loads((FIGURES / "engine.json").read_text())["engine"]
+    assert e["identical"] and e["mapped_identical"]
+    assert e["dm_us"] - e["buffer_us"] > e["buffer_us"]
+    assert 0 < 1 - e["mapped_us"] / e["per_session_us"] < 0.2
+    assert e["casadi_share"] < 0.5
+    text = (DOCS / "architecture.md").read_text(encoding="utf-8")
+    assert "vcl bench --engine" in text and "figures.md#one-period-in-the-engine" in text
