@@ -123,9 +123,9 @@ class Evaluation:
 
     Its one input and one output are NumPy arrays of its own, one pair per thread (the event
     loop and the workers that rehearse a change call the same function), so a call neither
-    converts a NumPy array to a DM nor the result back: that conversion cost as much as the
-    arithmetic of a period (measured on DC motor + PID, 50 steps: 109-138 us a call through
-    DM, 59 us through the buffer, the same numbers to the last bit).
+    converts a NumPy array to a DM nor the result back: that conversion cost more than the
+    arithmetic of a period, for the same numbers to the last bit (`vcl bench --engine`
+    measures both, docs/figures.md quotes a kept run).
     """
 
     def __init__(self, fn: ca.Function) -> None:
