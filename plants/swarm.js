@@ -163,7 +163,8 @@ export default function create(root, ctx) {
   const PX = 640; // drawing width in user units; the SVG scales to its box
   const el = svg("svg", {
     class: "swarm", role: "img", "aria-label": "Swarm arena", preserveAspectRatio: "xMidYMid meet",
-    style: "width:100%;height:auto;display:block;max-height:62vh;background:#fbfcfe;border:1px solid #c9d2de;border-radius:6px;",
+    // Its own layer: a readout or the distance plot changing beside it does not repaint it.
+    style: "width:100%;height:auto;display:block;max-height:62vh;background:#fbfcfe;border:1px solid #c9d2de;border-radius:6px;contain:layout paint;will-change:transform;",
   });
   wrap.append(el);
   const layer = (name) => { const g = svg("g", { class: name }); el.append(g); return g; };
@@ -207,7 +208,7 @@ export default function create(root, ctx) {
   const dist = svg("svg", {
     class: "swarm-distances", role: "img", "aria-label": "Pair distances", viewBox: `0 0 ${DW} ${DH}`,
     preserveAspectRatio: "xMidYMid meet",
-    style: "width:100%;height:auto;display:block;max-height:24vh;background:#fff;border:1px solid #c9d2de;border-radius:6px;",
+    style: "width:100%;height:auto;display:block;max-height:24vh;background:#fff;border:1px solid #c9d2de;border-radius:6px;contain:layout paint;will-change:transform;",
   });
   wrap.append(dist);
   const gDist = svg("g", {});
