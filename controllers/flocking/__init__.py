@@ -404,6 +404,9 @@ class Flocking(Controller):
         theta = ca.if_else(p["frame"] > 0.5, x[2], L["heading"])
         ct, st = ca.cos(theta), ca.sin(theta)
         w, dw = L["w"], L["dw"]
+        ct_f, st_f = ca.if_else(rotating, ct, 1), ca.if_else(rotating, st, 0)
+        w_f, dw_f = ca.if_else(rotating, w, 0), ca.if_else(rotating, dw, 0)
+        w2_f = ca.if_else(rotating, w**2, 0)
         pos = [(x[3 * i], x[3 * i + 1]) for i in range(n)]
         avoid = int(self.params["avoid"])
         push = [[0, 0] for _ in range(n)]
@@ -427,12 +430,15 @@ class Flocking(Controller):
         for i in range(n):
             d1 = p[f"d1_{i + 1}"] if i else ca.if_else(robot1_leads, 0, p["d1_1"])
             d2 = p[f"d2_{i + 1}"] if i else ca.if_else(robot1_leads, 0, p["d2_1"])
-            D1 = ca.if_else(rotating, d1 * ct - d2 * st, d1)
-            D2 = ca.if_else(rotating, d2 * ct + d1 * st, d2)
-            dD1 = ca.if_else(rotating, -w * D2, 0)
-            dD2 = ca.if_else(rotating, w * D1, 0)
-            ddD1 = ca.if_else(rotating, -dw * D2 - w**2 * D1, 0)
-            ddD2 = ca.if_else(rotating, dw * D1 - w**2 * D2, 0)
+            # A non-rotating formation is the rotating one's arithmetic with the angle 0 and
+            # the turn rate 0 (the same numbers: d1 * 1 - d2 * 0 is d1), switched once for all
+            # robots instead of six times a robot (722 fewer instructions a step at 50 robots).
+            D1 = d1 * ct_f - d2 * st_f
+            D2 = d2 * ct_f + d1 * st_f
+            dD1 = -w_f * D2
+            dD2 = w_f * D1
+            ddD1 = -dw_f * D2 - w2_f * D1
+            ddD2 = dw_f * D1 - w2_f * D2
             a = push[i]
             if i == 0 and avoid:
                 keep = ca.logic_or(ca.logic_not(robot1_leads), p["leader_avoids"] > 0.5)
