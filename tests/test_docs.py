@@ -73,3 +73,21 @@ def test_the_readme_quick_start_is_two_commands():
     assert commands == ["pip install . && vcl serve", "pip install '.[test]' && python -m pytest"]
     ci = (DOCS.parent / ".ci" / "run").read_text(encoding="utf-8")
     assert commands[1] in ci and "set -euo pipefail" in ci and "VCL_REQUIRE_BROWSER=1" in ci
+
+
+def test_the_readme_names_every_built_in_module_and_the_swarms_range():
+    """The README's first paragraph is what the lab ships: each built-in plant and controller
+    (by its title's first words) and the swarm's declared range of robots."""
+    from vcl.registry import Registry
+
+    intro = " ".join(README.read_text(encoding="utf-8").split("## Quick start")[0].split())
+    names = {"dc_motor": "DC motor", "fopdt": "FOPDT", "cstr": "CSTR", "two_tanks": "two "
+             "interacting tanks", "tank_cascade": "cascade of n tanks", "linear": "appendix "
+             "B.2.3", "swarm": "unicycle robots", "pid": "PID", "pi2": "PI²",
+             "mpc": "offset-free MPC", "lqr": "LQR", "flocking": "flocking law"}
+    reg = Registry.discover(entry_points=False)
+    assert set(reg.plants) | set(reg.controllers) == set(names)
+    for text in names.values():
+        assert text in intro, text
+    n = next(p for p in reg.plants["swarm"].parameters if p.name == "N")
+    assert f"swarm of {int(n.min)} to {int(n.max)} unicycle robots" in intro
