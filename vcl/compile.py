@@ -549,4 +549,9 @@ def _build(
         return np.asarray(controller.chunk_values(z0[:nx], z0[nx:], pv[npp : npp + npc],
                                                   seconds), dtype=float)
 
+    if nq:
+        # Once here (in the worker that compiles): whatever the controller builds for its
+        # chunk values is then not built by the first chunk, on the event loop.
+        chunk(np.concatenate([np.asarray(plant.x0(), dtype=float), np.zeros(nxc)]),
+              np.concatenate([plant.param_vector(), controller.param_vector()]), dt)
     return StepProgram(lay, step, dt, tuple(table.c), derived, chunk if nq else None)
