@@ -302,11 +302,21 @@ export class Chart {
   window() {
     const width = Math.max(1e-6, this.range.max - this.range.min);
     if (!this.range.follow || this.view) return [this.range.min, this.range.max];
-    const t = this.lastT;
+    const t = this.lastT + this.ahead(width);
     if (t <= width) return [0, width];
     const step = width / 5;
     const start = Math.ceil((t - width) / step - 1e-9) * step;
     return [start, start + width];
+  }
+
+  /** Room the following window keeps ahead of now: a shown prediction's horizon, up to half
+   * the window (else "now" sits at 80-100 % of the window and the horizon is cut off). */
+  ahead(width) {
+    const p = this.prediction;
+    if (!p || !this.predictionShown || !this.plant) return 0;
+    let end = -Infinity;
+    for (const s of Object.values(p.series ?? {})) if (s.t.length) end = Math.max(end, s.t[s.t.length - 1]);
+    return Math.min(width / 2, Math.max(0, end - this.lastT));
   }
 
   /** What to draw: one entry per trace, before the window is cut out. */

@@ -8,7 +8,7 @@ import os
 
 import pytest
 
-from tests.e2e._page import button, chart_traces
+from tests.e2e._page import button, chart_traces, type_value
 
 pytestmark = pytest.mark.e2e
 
@@ -34,6 +34,7 @@ def test_the_predictions_are_overlaid_dashed_and_switchable(lab_page, size):
     assert switch.is_checked()
     button(page, "Auto").click()
     page.wait_for_function("() => window.VCL.app.state.mode === 'auto'")
+    type_value(page, "t max", "1")  # a window of 1 min: it follows the run before the end
     button(page, "Run").click()
     page.wait_for_function("() => window.VCL.app.chart.prediction"
                            " && window.VCL.app.chart.prediction.sample >= 3", timeout=120000)
@@ -58,6 +59,10 @@ def test_the_predictions_are_overlaid_dashed_and_switchable(lab_page, size):
     Np = page.evaluate("() => window.VCL.app.state.controller_params.Np")
     assert pred["series"]["c"]["t"][0] == pytest.approx(pred["t0"])
     assert pred["series"]["c"]["t"][-1] == pytest.approx(pred["t0"] + Np * Ts)
+    # The following window keeps room ahead of now for the horizon (up to half its width).
+    x0, x1 = page.evaluate("() => document.getElementById('chart').layout.xaxis.range")
+    now = page.evaluate("() => window.VCL.app.chart.lastT")
+    assert x0 <= now and x1 >= min(pred["t0"] + Np * Ts, now + (x1 - x0) / 2) - 1e-9
     if SHOTS:
         page.screenshot(path=f"{SHOTS}/mpc-prediction-{size[0]}.png", full_page=True)
     # Off and on again from the keyboard.
