@@ -180,7 +180,9 @@ export default function create(root, ctx) {
   readout.className = "swarm-readout";
   readout.setAttribute("role", "status");
   readout.style.cssText = "display:flex;flex-wrap:wrap;gap:6px 18px;font-size:17px;font-variant-numeric:tabular-nums;";
-  wrap.append(readout);
+  // The arena and its readouts come first, the forms after them: on a phone the forms above
+  // pushed the arena some 600 px down (and the keyboard reaches the forms in the same order).
+  wrap.prepend(el, readout);
   const fields = {};
   for (const [key, label] of [["t", "t"], ["dmin", "closest"], ["ncol", "collisions"],
     ["ferr", "formation error"], ["v1", "peak v1"], ["v2", "peak v2"], ["sat", "clipped"],

@@ -323,3 +323,19 @@ def test_obstacles_and_offsets_placed_from_the_form_and_dragged(lab_page):
     assert ref == pytest.approx([1.5, 1.0], abs=0.02)
     assert state(page, "plant_params.fault_robot") == 0  # robot 2 was not carried
     assert not [e for e in rec.errors if "favicon" not in e], rec.errors
+
+
+def test_on_a_phone_the_arena_comes_before_its_forms(lab_page):
+    """At 390 x 844 the arena is on the first screen, its readouts under it, and the forms
+    (drawing options, malfunctions, obstacles) after them, in the keyboard's order too."""
+    page, rec = lab_page
+    page.set_viewport_size({"width": 390, "height": 844})
+    _swarm_under_flocking(page)
+    page.wait_for_selector("svg.swarm g.robot", state="attached", timeout=20000)
+    arena = page.locator("svg.swarm").bounding_box()
+    form = page.get_by_role("button", name="Place obstacle", exact=True).bounding_box()
+    readout = page.locator(".swarm-readout").bounding_box()
+    assert arena and form and readout
+    assert 0 <= arena["y"] and arena["y"] + arena["height"] / 2 < 844, arena
+    assert arena["y"] < readout["y"] < form["y"]
+    assert not rec.errors, rec.errors
