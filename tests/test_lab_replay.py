@@ -8,37 +8,16 @@ from __future__ import annotations
 
 import json
 import time
-import urllib.error
-import urllib.request
 from pathlib import Path
 
 import pytest
 
+from tests._helpers import csv_rows as _rows
+from tests._helpers import http_get as _get
+from tests._helpers import post_json as _post
 from tests.conftest import LabClient, start_server
 from vcl.cli import main
 from vcl.labs.example import EXAMPLE
-
-
-def _get(url: str) -> tuple[int, str]:
-    try:
-        with urllib.request.urlopen(url, timeout=30) as r:
-            return r.status, r.read().decode()
-    except urllib.error.HTTPError as exc:
-        return exc.code, exc.read().decode()
-
-
-def _post(url: str, body: str) -> tuple[int, dict]:
-    req = urllib.request.Request(url, data=body.encode(), method="POST",
-                                 headers={"Content-Type": "application/json"})
-    try:
-        with urllib.request.urlopen(req, timeout=60) as r:
-            return r.status, json.loads(r.read())
-    except urllib.error.HTTPError as exc:
-        return exc.code, json.loads(exc.read())
-
-
-def _rows(csv: str) -> list[str]:
-    return [line for line in csv.splitlines() if not line.startswith("#")]
 
 
 @pytest.fixture(scope="module")

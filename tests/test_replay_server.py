@@ -6,29 +6,18 @@ from __future__ import annotations
 
 import json
 import time
-import urllib.error
-import urllib.request
 
 import pytest
 
+from tests._helpers import csv_rows as _rows
+from tests._helpers import http_get
+from tests._helpers import post_json as _post
+
 
 def _get(url: str) -> str:
-    with urllib.request.urlopen(url, timeout=30) as r:
-        return r.read().decode()
-
-
-def _post(url: str, body: str) -> tuple[int, dict]:
-    req = urllib.request.Request(url, data=body.encode(), method="POST",
-                                 headers={"Content-Type": "application/json"})
-    try:
-        with urllib.request.urlopen(req, timeout=60) as r:
-            return r.status, json.loads(r.read())
-    except urllib.error.HTTPError as exc:
-        return exc.code, json.loads(exc.read())
-
-
-def _rows(csv: str) -> list[str]:
-    return [line for line in csv.splitlines() if not line.startswith("#")]
+    status, text = http_get(url)
+    assert status == 200, text
+    return text
 
 
 def _recorded_run(live_server: str, lab) -> tuple[str, str]:
