@@ -83,6 +83,9 @@ class Checkpoint(BaseModel):
     lab: str | None = None
     student: str | None = None
     draws: dict[str, float] = Field(default_factory=dict)
+    #: The session was playing a run file back read-only (in a lab): such a playback is not
+    #: resumed elsewhere, the session goes back to the lab's start (`Session.back_to_lab`).
+    replaying: bool = False
 
 
 def capture(sim: Simulation, rows: int, **page: Any) -> Checkpoint:

@@ -89,7 +89,8 @@ class Keeper:
                      running=session.running, epoch=session.epoch,
                      stopped_reason=session.stopped_reason,
                      lab=getattr(session.lab, "name", None) or None,
-                     student=session.student, draws=dict(session.draws))
+                     student=session.student, draws=dict(session.draws),
+                     replaying=session.played is not None)
         if await self.store.save(session.id, cp, blocks, reset):
             self._saved[session.id] = (sim.history, total)
         else:
@@ -143,6 +144,17 @@ class Keeper:
         session.stopped_reason = cp.stopped_reason
         session.student, session.draws = cp.student, dict(cp.draws)
         self._saved[sid] = (sim.history, sim.history.rows)
+        if cp.replaying and lab is not None:
+            # The playback's read-only mark is the old server's: resumed here, the student
+            # could take over another's run. Back to the lab's start, and say so.
+            await session.back_to_lab()
+            session.restored_notice = msgs.Notice(message=(
+                "This session was restored by another server, which does not go on with the "
+                "run file it was replaying read-only: the lab's start again (replay the file "
+                "to watch it once more)."))
+            log.info("session %s restored from Redis at its lab's start (it was replaying)",
+                     session.tag)
+            return session
         if cp.running:
             session.set_running(True)
         every = m.settings.checkpoint_every

@@ -308,22 +308,34 @@ class Session:
         def build() -> Simulation:
             if read_only:
                 check_run(lab, run, registry, st.default_plant, st.default_controller)
-            sim = start_simulation(run, registry)
+            return start_simulation(run, registry)
+
+        sim = await self._new_simulation(build)
+        if sim is None:
+            return
+        self.player = Player(run, registry, sim, on_speed=self._replayed_speed)
+        self.player.name = name
+        self.played = self.player if read_only else None
+        self.set_running(True)
+        self.changed()
+
+    async def _new_simulation(self, build: Callable[[], Simulation]) -> Simulation | None:
+        """The simulation ``build`` makes, compiled in the compile worker, as this session's
+        from its next tick on (a new run: a new epoch); None if the session closed meanwhile."""
+
+        def compiled() -> Simulation:
+            sim = build()
             sim.prepare()
             return sim
 
         sim = await asyncio.get_running_loop().run_in_executor(self.manager.workers.compiler,
-                                                               build)
+                                                               compiled)
         if self.closed:
-            return
-        self.sim = sim
-        self.player = Player(run, registry, sim, on_speed=self._replayed_speed)
-        self.player.name = name
-        self.played = self.player if read_only else None
+            return None
+        self.sim, self.player, self.played = sim, None, None
         self.epoch += 1
         self.stopped_reason = None
-        self.set_running(True)
-        self.changed()
+        return sim
 
     def _replayed_speed(self, factor: float) -> None:
         if self.player is not None and not self.player.own_speed:
@@ -335,18 +347,11 @@ class Session:
         draws = dict(self.draws)
 
         def build() -> Simulation:
-            sim, _ = lab.build(registry, "", st.default_plant, st.default_controller,
-                               draws=draws)
-            sim.prepare()
-            return sim
+            return lab.build(registry, "", st.default_plant, st.default_controller,
+                             draws=draws)[0]
 
-        sim = await asyncio.get_running_loop().run_in_executor(self.manager.workers.compiler,
-                                                               build)
-        if self.closed:
+        if await self._new_simulation(build) is None:
             return
-        self.sim, self.player, self.played = sim, None, None
-        self.epoch += 1
-        self.stopped_reason = None
         self.set_running(False)
         self.send(msgs.Notice(message="Back to the lab's start: the replay is over and your "
                               "own run begins again"))
