@@ -19,6 +19,8 @@ from tests.conftest import LabClient, start_server
 from vcl.cli import main
 from vcl.labs.example import EXAMPLE
 
+TOKEN = "instructor-token-of-the-replay-tests"
+
 
 @pytest.fixture(scope="module")
 def labs(tmp_path_factory):
@@ -27,7 +29,8 @@ def labs(tmp_path_factory):
     (folder / "other.toml").write_text(EXAMPLE.replace("Tune the PI²", "Tune again the PI²"),
                                        encoding="utf-8")
     secret = tmp_path_factory.mktemp("config") / "secret"
-    with start_server(args=["--labs", str(folder)], env={"VCL_SECRET_FILE": str(secret)}) as url:
+    with start_server(args=["--labs", str(folder)], env={"VCL_SECRET_FILE": str(secret),
+                                                         "VCL_INSTRUCTOR_TOKEN": TOKEN}) as url:
         yield url
 
 
@@ -62,6 +65,13 @@ def test_a_labs_run_replays_read_only_in_that_lab(labs, recorded):
         assert status == 200, answer
         state = bob.wait("state", where=lambda m: (m.get("replay") or {}).get("read_only"))
         assert state["plant_params"]["K"] != own_k  # Ann's draw, shown as her run had it
+        # The instructor's class overview says Bob's time and checks are a replayed run's.
+        teacher = LabClient(labs, lab="hw", instructor=TOKEN)
+        try:
+            rows = teacher.request({"type": "overview"}, kind="overview")["sessions"]
+            assert {r["student"]: r["replaying"] for r in rows}["Bob"] is True
+        finally:
+            teacher.close()
         # Read-only: a change is refused (no taking over), and so is an export.
         bob.send({"type": "set_params", "target": "controller", "values": {"Kc": 3.0}})
         error = bob.wait("error")

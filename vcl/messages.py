@@ -236,6 +236,9 @@ class SessionRow(_Out):
     checks_met: int | None
     checks_total: int
     presented: bool
+    #: The session plays a run file back read-only: its time and checks are the run's, not
+    #: the student's own.
+    replaying: bool = False
 
 
 class ClassOverview(_Out):

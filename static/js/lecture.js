@@ -121,8 +121,9 @@ function showOverview(app, msg, broadcasting) {
         el("button", { type: "button", class: "present", onclick: () => app.send({ type: "present", ref: li.dataset.presented === "true" ? null : r.ref }) }));
     }
     const who = r.student || `Anonymous #${r.ref}`;
-    const checks = r.checks_total ? ` · ${r.checks_met ?? 0}/${r.checks_total} checks met` : "";
-    li.querySelector(".class-text").textContent = `${who} · ${r.mode === "auto" ? "Auto" : "Manual"} · t = ${r.t.toFixed(1)} ${r.time_unit ?? "s"}${r.running ? "" : " (stopped)"}${checks}${r.connected ? "" : " · tab closed"}`;
+    const checks = r.checks_total ? ` · ${r.checks_met ?? 0}/${r.checks_total} checks met${r.replaying ? " by the replayed run" : ""}` : "";
+    const replaying = r.replaying ? " · replaying a run file" : "";
+    li.querySelector(".class-text").textContent = `${who}${replaying} · ${r.mode === "auto" ? "Auto" : "Manual"} · t = ${r.t.toFixed(1)} ${r.time_unit ?? "s"}${r.running ? "" : " (stopped)"}${checks}${r.connected ? "" : " · tab closed"}`;
     li.querySelector(".watch").textContent = `Watch ${who}`;
     const present = li.querySelector(".present");
     present.textContent = r.presented ? "Show my own run" : `Show ${who} to the class`;

@@ -154,7 +154,8 @@ def overview(session: Session) -> msgs.ClassOverview:
             t=other.sim.t, time_unit=other.sim.plant.time_unit, running=other.running,
             connected=other.connected,
             checks_met=other.checks_met, checks_total=len(other.lab.file.checks),
-            presented=broadcast is not None and broadcast.session is other))
+            presented=broadcast is not None and broadcast.session is other,
+            replaying=other.played is not None))
     return msgs.ClassOverview(lab=session.lab.name, sessions=rows)
 
 
