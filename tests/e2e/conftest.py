@@ -31,10 +31,11 @@ def _unavailable(reason: str) -> None:
     pytest.skip(reason)
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def browser() -> Iterator[Any]:
-    """One headless Chromium for the whole run; each test opens its own context (fresh
-    cookies, storage and page)."""
+    """A headless Chromium for a module's tests; each test opens its own context (fresh
+    cookies, storage and page). Not one for the whole run: while playwright's sync API is
+    started, an event loop runs in this thread and every later ``asyncio.run`` fails."""
     if not CHROMIUM.exists():
         _unavailable(f"no Chromium at {CHROMIUM} (apt-get install chromium)")
     try:
