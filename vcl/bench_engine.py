@@ -57,17 +57,16 @@ class EngineFigures:
         return asdict(self) | {"casadi_share": self.casadi_share}
 
 
-def _medians_us(fns: list[Callable[[], object]], calls: int, repeats: int,
-                clock: Callable[[], float] = time.process_time) -> list[float]:
-    """Microseconds a call of each of ``fns``, medians of ``repeats``, the functions timed in
+def _medians_us(fns: list[Callable[[], object]], calls: int, repeats: int) -> list[float]:
+    """CPU microseconds a call of each of ``fns``, medians of ``repeats``, the functions timed in
     turn within each repeat (so that a change of the machine's load shows in all of them)."""
     runs: list[list[float]] = [[] for _ in fns]
     for _ in range(repeats):
         for fn, out in zip(fns, runs, strict=True):
-            t0 = clock()
+            t0 = time.process_time()
             for _ in range(calls):
                 fn()
-            out.append((clock() - t0) / calls * 1e6)
+            out.append((time.process_time() - t0) / calls * 1e6)
     return [statistics.median(r) for r in runs]
 
 
@@ -82,8 +81,14 @@ def engine_bench(repeats: int = 7, calls: int = 500, sessions: int = 100,
     progress("a period of DC motor + PID ...")
     for _ in range(200):  # past the step's start, every chunk shape packed
         sim.advance(steps)
-    period, = _medians_us([lambda: sim.advance(steps)], calls, repeats, time.perf_counter)
-    period_cpu, = _medians_us([lambda: sim.advance(steps)], calls, repeats)
+    walls, cpus = [], []
+    for _ in range(repeats):  # one pass for both clocks
+        w0, c0 = time.perf_counter(), time.process_time()
+        for _ in range(calls):
+            sim.advance(steps)
+        walls.append((time.perf_counter() - w0) / calls * 1e6)
+        cpus.append((time.process_time() - c0) / calls * 1e6)
+    period, period_cpu = statistics.median(walls), statistics.median(cpus)
 
     # The function and argument of the period the engine calls: the one it called last.
     seen: list[tuple[Evaluation, np.ndarray]] = []
