@@ -22,6 +22,29 @@ def type_value(page, name: str, value: str) -> None:
     box.press("Enter")
 
 
+def choose_file(page, trigger: Callable[[], None], path: str | None = None, tries: int = 3):
+    """Open the file chooser with ``trigger`` (a click, a key) and give it ``path``.
+
+    Now and then Chromium never reports the chooser of a page that has just drawn itself
+    (playwright issue #28023, its ``Page.fileChooserOpened`` not sent); the trigger is then
+    fired again, up to ``tries`` times. A button that never opens a chooser still fails.
+    """
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
+    for attempt in range(tries):
+        try:
+            with page.expect_file_chooser(timeout=8000) as chooser:
+                trigger()
+        except PlaywrightTimeout:
+            if attempt == tries - 1:
+                raise
+            continue
+        if path is not None:
+            chooser.value.set_files(path)
+        return chooser.value
+    raise AssertionError("unreachable")
+
+
 def wait_until(pred: Callable[[], Any], timeout: float = 10.0, what: str = "condition") -> Any:
     """Poll ``pred`` until it returns something true; fail naming ``what`` after ``timeout``."""
     deadline = time.monotonic() + timeout

@@ -9,7 +9,7 @@ import json
 import pytest
 
 from tests.conftest import start_server
-from tests.e2e._page import run_for, state, wait_until
+from tests.e2e._page import choose_file, run_for, state, wait_until
 from vcl.labs.example import EXAMPLE
 
 EXPORT = ("(s) => fetch(`/api/sessions/${s}/export?format=csv`).then(r => r.text())"
@@ -54,9 +54,8 @@ def test_save_a_run_and_replay_it_in_another_page(browser, live_server, tmp_path
         other_ctx, other, other_errors = _open(browser, live_server, 1280, 720)
         replay = other.get_by_role("button", name="Replay a run file…", exact=True)
         assert replay.is_visible()
-        with other.expect_file_chooser() as chooser:
-            replay.click()  # the keyboard opens it too: test_the_replay_controls_fit_a_phone
-        chooser.value.set_files(str(path))
+        # (The keyboard opens it too: test_the_replay_controls_fit_a_phone.)
+        choose_file(other, replay.click, str(path))
         status = other.get_by_role("status").filter(has_text="Replaying")
         wait_until(lambda: status.count() and status.first.is_visible(), 20,
                    "the replay's status line")
@@ -86,9 +85,12 @@ def test_the_replay_controls_fit_a_phone(browser, live_server):
         row = page.locator(".run-controls").bounding_box()
         assert row["x"] >= 0 and row["x"] + row["width"] <= 390, row
         replay = page.get_by_role("button", name="Replay a run file…", exact=True)
-        replay.focus()
-        with page.expect_file_chooser(timeout=30000):
-            page.keyboard.press("Enter")  # from the keyboard
+
+        def from_the_keyboard():
+            replay.focus()
+            page.keyboard.press("Enter")
+
+        choose_file(page, from_the_keyboard)
     finally:
         context.close()
 
@@ -124,9 +126,8 @@ def test_a_labs_run_replays_read_only_in_that_labs_page(browser, labs_server, tm
         other_ctx, other, other_errors = _open(browser, f"{labs_server}/lab/hw", 1280, 720,
                                                "?student=Bob")
         own_k = state(other, "plant_params.K")
-        with other.expect_file_chooser() as chooser:
-            other.get_by_role("button", name="Replay a run file…", exact=True).click()
-        chooser.value.set_files(str(path))
+        choose_file(other, other.get_by_role("button", name="Replay a run file…", exact=True).click,
+                    str(path))
         status = other.locator("#replay-status")
         wait_until(lambda: "(read-only in this lab)" in status.inner_text(), 20,
                    "the read-only replay's status line")
