@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import replace
 
 import casadi as ca
@@ -120,6 +121,95 @@ def _clip(v, limit):
     return ca.fmin(ca.fmax(v, -limit), limit)
 
 
+def _column(v):
+    """``v`` (a CasADi column or a sequence of scalars) as one column."""
+    return ca.vertcat(*v) if isinstance(v, list | tuple) else v
+
+
+def _split(v, k: int) -> list:
+    """The ``k`` interleaved parts of a column ``[a_1, b_1, ..., a_2, b_2, ...]``."""
+    m = v.numel() // k
+    return [v[ca.Slice(j, k * m, k)] for j in range(k)]
+
+
+#: The parameters `motion` takes, in order.
+MOTION = ("fault_start", "fault_for", "fault_kind", "same", "limits", "v_max", "w_max",
+          "fault_robot", "fault_v", "fault_w", "carry_rate", "fx", "fy")
+#: The parameters `derived_outputs` takes, in order.
+DERIVE = ("limits", "v_max", "w_max", "d_col")
+
+
+@functools.lru_cache(maxsize=16)
+def motion(n: int) -> ca.Function:
+    """``(t, x (3n), u (2n), s) -> dx/dt (3n)`` of ``n`` unicycles, ``s`` the `MOTION`
+    parameters: each robot's inputs, clipped when the limits are on, then the malfunction (stop,
+    spin, drive straight, or carried to (fx, fy)). Vector operations over the robots (MX),
+    called from the compiled step, never inlined (they run some 4x faster than one scalar
+    operation per robot)."""
+    t, x, u = ca.MX.sym("t"), ca.MX.sym("x", 3 * n), ca.MX.sym("u", 2 * n)
+    s = ca.MX.sym("s", len(MOTION))
+    q = dict(zip(MOTION, ca.vertsplit(s), strict=True))
+    x1, x2, x3 = _split(x, 3)
+    v, w = _split(u, 2)
+    same = q["same"] > 0.5
+    # Robot 1 keeps its own inputs; with "all as robot 1" every other robot takes them.
+    v = ca.if_else(same, ca.repmat(v[0], n, 1), v)
+    w = ca.if_else(same, ca.repmat(w[0], n, 1), w)
+    lim = q["limits"] > 0.5
+    v = ca.if_else(lim, _clip(v, q["v_max"]), v)
+    w = ca.if_else(lim, _clip(w, q["w_max"]), w)
+    on = ca.logic_and(t >= q["fault_start"], t < q["fault_start"] + q["fault_for"])
+    kind = q["fault_kind"]
+    bad = ca.logic_and(on, q["fault_robot"] == ca.DM(np.arange(1.0, n + 1)))
+    v = ca.if_else(bad, ca.if_else(kind == 2, q["fault_v"], 0), v)
+    w = ca.if_else(bad, ca.if_else(kind == 1, q["fault_w"], 0), w)
+    carried = ca.logic_and(bad, kind == 3)
+    k = q["carry_rate"]
+    dx1 = ca.if_else(carried, k * (q["fx"] - x1), v * ca.cos(x3))
+    dx2 = ca.if_else(carried, k * (q["fy"] - x2), v * ca.sin(x3))
+    dx = ca.vec(ca.transpose(ca.horzcat(dx1, dx2, w)))
+    return ca.Function(f"motion{n}", [t, x, u, s], [dx], {"never_inline": True})
+
+
+@functools.lru_cache(maxsize=16)
+def derived_outputs(n: int) -> ca.Function:
+    """``(x (3n), u (2n), d (3 OBSTACLES), s) -> g`` of ``n`` robots, ``s`` the `DERIVE`
+    parameters: the closest pair (its distance, its robots: the first pair in the order (1, 2),
+    (1, 3), ..., (2, 3), ... at that distance) and the pairs closer than d_col, for two robots
+    or more; then the spread, the largest speed and turn rate commanded, the robots clipped by
+    the limits and those inside an obstacle. Vector operations (MX): the pairs' distances of
+    200 robots are some 20,000 scalar operations at each recorded step otherwise."""
+    x, u = ca.MX.sym("x", 3 * n), ca.MX.sym("u", 2 * n)
+    d, s = ca.MX.sym("d", 3 * OBSTACLES), ca.MX.sym("s", len(DERIVE))
+    q = dict(zip(DERIVE, ca.vertsplit(s), strict=True))
+    x1, x2, _ = _split(x, 3)
+    v, w = _split(u, 2)
+    cx, cy = ca.sum1(x1) / n, ca.sum1(x2) / n
+    spread = ca.sqrt(ca.sum1((x1 - cx) ** 2 + (x2 - cy) ** 2) / n)
+    lim = q["limits"] > 0.5
+    n_sat = ca.sum1(ca.if_else(ca.logic_and(lim, ca.logic_or(ca.fabs(v) > q["v_max"],
+                                                             ca.fabs(w) > q["w_max"])), 1, 0))
+    inside = ca.MX.zeros(n)
+    for k in range(OBSTACLES):
+        ox, oy, orad = d[3 * k], d[3 * k + 1], d[3 * k + 2]
+        dist2 = (x1 - ox) ** 2 + (x2 - oy) ** 2
+        inside = ca.logic_or(inside, ca.logic_and(orad > 0, dist2 < orad ** 2))
+    rest = [spread, ca.mmax(ca.fabs(v)), ca.mmax(ca.fabs(w)), n_sat,
+            ca.sum1(ca.if_else(inside, 1, 0))]
+    if n > 1:
+        i, j = np.triu_indices(n, 1)  # row by row: (1, 2), (1, 3), ..., (2, 3), ...
+        dij = ca.sqrt((x1[i.tolist()] - x1[j.tolist()]) ** 2
+                      + (x2[i.tolist()] - x2[j.tolist()]) ** 2)
+        best = ca.mmin(dij)
+        at = dij == best
+        bi = ca.mmin(ca.if_else(at, ca.DM(i + 1.0), np.inf))
+        bj = ca.mmin(ca.if_else(ca.logic_and(at, ca.DM(i + 1.0) == bi), ca.DM(j + 1.0), np.inf))
+        n_col = ca.sum1(ca.if_else(dij < q["d_col"], 1, 0))
+        rest = [best, bi, bj, n_col, *rest]
+    return ca.Function(f"derived{n}", [x, u, d, s], [ca.vertcat(*rest)],
+                       {"never_inline": True})
+
+
 @register_plant
 class Swarm(Plant):
     name = "swarm"
@@ -232,34 +322,10 @@ class Swarm(Plant):
         self.derived = tuple(derived)
 
     # -- equations -------------------------------------------------------------------------
-    def applied(self, t, x, u, p):
-        """The speeds each robot moves with: limits, then the malfunction; (v, w, carried)."""
-        out = []
-        on = ca.logic_and(t >= p["fault_start"], t < p["fault_start"] + p["fault_for"])
-        kind = p["fault_kind"]
-        same = p["same"] > 0.5
-        for i in range(self.n):
-            v, w = u[2 * i], u[2 * i + 1]
-            if i:
-                v, w = ca.if_else(same, u[0], v), ca.if_else(same, u[1], w)
-            lim = p["limits"] > 0.5
-            v = ca.if_else(lim, _clip(v, p["v_max"]), v)
-            w = ca.if_else(lim, _clip(w, p["w_max"]), w)
-            bad = ca.logic_and(on, p["fault_robot"] == i + 1)
-            v = ca.if_else(bad, ca.if_else(kind == 2, p["fault_v"], 0), v)
-            w = ca.if_else(bad, ca.if_else(kind == 1, p["fault_w"], 0), w)
-            out.append((v, w, ca.logic_and(bad, kind == 3)))
-        return out
-
     def f(self, t, x, u, d, p):
-        dx = []
-        for i, (v, w, carried) in enumerate(self.applied(t, x, u, p)):
-            x1, x2, x3 = x[3 * i], x[3 * i + 1], x[3 * i + 2]
-            k = p["carry_rate"]
-            dx += [ca.if_else(carried, k * (p["fx"] - x1), v * ca.cos(x3)),
-                   ca.if_else(carried, k * (p["fy"] - x2), v * ca.sin(x3)),
-                   w]
-        return dx
+        # One call of a vector function (`motion`) instead of some 30 scalar operations a robot
+        # in every RK stage: the same arithmetic, a third of a 200-robot step's time.
+        return motion(self.n)(t, _column(x), _column(u), ca.vertcat(*[p[k] for k in MOTION]))
 
     def h(self, t, x, u, d, p):
         n = self.n
@@ -270,40 +336,8 @@ class Swarm(Plant):
         return (sum(x[3 * i] for i in range(n)) / n, sum(x[3 * i + 1] for i in range(n)) / n)
 
     def derive(self, t, x, u, d, p):
-        n = self.n
-        cx, cy = self._centroid(x)
-        spread = ca.sqrt(sum((x[3 * i] - cx) ** 2 + (x[3 * i + 1] - cy) ** 2
-                             for i in range(n)) / n)
-        v1 = ca.mmax(ca.fabs(ca.vertcat(*[u[2 * i] for i in range(n)])))
-        v2 = ca.mmax(ca.fabs(ca.vertcat(*[u[2 * i + 1] for i in range(n)])))
-        lim = p["limits"] > 0.5
-        n_sat = sum(ca.if_else(ca.logic_and(lim, ca.logic_or(ca.fabs(u[2 * i]) > p["v_max"],
-                                                             ca.fabs(u[2 * i + 1]) > p["w_max"])),
-                               1, 0) for i in range(n))
-        n_hit = 0
-        for i in range(n):
-            inside = 0
-            for k in range(OBSTACLES):
-                ox, oy, orad = d[3 * k], d[3 * k + 1], d[3 * k + 2]
-                dist2 = (x[3 * i] - ox) ** 2 + (x[3 * i + 1] - oy) ** 2
-                inside = ca.logic_or(inside, ca.logic_and(orad > 0, dist2 < orad ** 2))
-            n_hit = n_hit + ca.if_else(inside, 1, 0)
-        rest = [spread, v1, v2, n_sat, n_hit]
-        if n == 1:
-            return rest
-        # The closest pair: a running minimum over the pairs, carrying its indices along.
-        best = ca.SX.inf()
-        bi, bj = 0, 0
-        n_col = 0
-        for i in range(n):
-            for j in range(i + 1, n):
-                dij = ca.sqrt((x[3 * i] - x[3 * j]) ** 2 + (x[3 * i + 1] - x[3 * j + 1]) ** 2)
-                closer = dij < best
-                bi = ca.if_else(closer, i + 1, bi)
-                bj = ca.if_else(closer, j + 1, bj)
-                best = ca.fmin(best, dij)
-                n_col = n_col + ca.if_else(dij < p["d_col"], 1, 0)
-        return [best, bi, bj, n_col, *rest]
+        return list(ca.vertsplit(derived_outputs(self.n)(
+            _column(x), _column(u), _column(d), ca.vertcat(*[p[k] for k in DERIVE]))))
 
     def x0(self) -> np.ndarray:
         p = self.params

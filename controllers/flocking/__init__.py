@@ -19,7 +19,7 @@ from vcl import (
 )
 from vcl.model import ParameterError
 
-from . import pairs
+from . import pairs, robots
 
 DOC = r"""
 ## Flocking: flatness-based tracking in formation
@@ -150,10 +150,6 @@ def default_offsets(n: int, shape: int, spacing: float) -> np.ndarray:
     a = 2 * np.pi * k / n
     rad = spacing * n / (2 * np.pi) if n > 6 else spacing
     return np.column_stack([rad * np.cos(a), rad * np.sin(a)])
-
-
-def _wrap(a):
-    return ca.atan2(ca.sin(a), ca.cos(a))
 
 
 def _cross(a, b):
@@ -392,75 +388,46 @@ class Flocking(Controller):
         return new, []
 
     # -- the law ---------------------------------------------------------------------------
-    def law(self, xc, sig: Signals, p) -> tuple[list, list, dict[str, Any]]:
-        """The MVs (without the take-over offsets), d(chi)/dt per robot, and the references."""
+    def law(self, xc, sig: Signals, p) -> list:
+        """``[u, d(xc)/dt, u without the take-over offsets, reference velocities, d(chi)/dt]``
+        (columns, robot after robot): the leader and the formation's rotation here, once for
+        all robots; each robot's arithmetic in one call of `robots.robots_function`."""
         n = self.n
         t = xc[0]
         L = leader(p, t)
         shift = [sig.r[self._cv[c]] if c in self._cv else 0 for c in ("cx", "cy")]
         P = (L["P"][0] + shift[0], L["P"][1] + shift[1])
-        x = sig.x
         rotating = p["formation"] > 0.5
-        theta = ca.if_else(p["frame"] > 0.5, x[2], L["heading"])
-        ct, st = ca.cos(theta), ca.sin(theta)
+        theta = ca.if_else(p["frame"] > 0.5, sig.x[2], L["heading"])
         w, dw = L["w"], L["dw"]
-        ct_f, st_f = ca.if_else(rotating, ct, 1), ca.if_else(rotating, st, 0)
-        w_f, dw_f = ca.if_else(rotating, w, 0), ca.if_else(rotating, dw, 0)
-        w2_f = ca.if_else(rotating, w**2, 0)
-        pos = [(x[3 * i], x[3 * i + 1]) for i in range(n)]
-        avoid = int(self.params["avoid"])
-        push = [[0, 0] for _ in range(n)]
-        if avoid:
-            r, R = p["r"], p["R"]
-            # Every pair's and obstacle's push in one call of a vector function, which sums
-            # only the pairs on the neighbour lists of this chunk (`pairs`): the same numbers
-            # as the sum over every pair, which it runs without lists (`numeric`).
-            X1 = ca.vertcat(*[q[0] for q in pos])
-            X2 = ca.vertcat(*[q[1] for q in pos])
-            q = sig.chunk
-            if q is None:  # no lists: level 0, every pair
-                q = ca.DM.zeros(pairs.chunk_size(n))
-            obs = [sig.d[j[m]] for m in range(3) for j in self._obst]
-            on = ca.if_else(p["obstacles"] > 0.5, 1, 0)
-            P1, P2 = pairs.push_function(n, avoid, len(self._obst))(
-                X1, X2, t, q, r, R, ca.vertcat(*obs, on))
-            push = [[P1[i], P2[i]] for i in range(n)]
+        # A non-rotating formation is the rotating one's arithmetic with the angle 0 and the
+        # turn rate 0 (the same numbers: d1 * 1 - d2 * 0 is d1), switched once for all robots.
+        turn = [ca.if_else(rotating, ca.cos(theta), 1), ca.if_else(rotating, ca.sin(theta), 0),
+                ca.if_else(rotating, w, 0), ca.if_else(rotating, dw, 0),
+                ca.if_else(rotating, w**2, 0)]
         robot1_leads = p["leader"] > 0.5
-        u, dchi, refs = [], [], []
-        for i in range(n):
-            d1 = p[f"d1_{i + 1}"] if i else ca.if_else(robot1_leads, 0, p["d1_1"])
-            d2 = p[f"d2_{i + 1}"] if i else ca.if_else(robot1_leads, 0, p["d2_1"])
-            # A non-rotating formation is the rotating one's arithmetic with the angle 0 and
-            # the turn rate 0 (the same numbers: d1 * 1 - d2 * 0 is d1), switched once for all
-            # robots instead of six times a robot (722 fewer instructions a step at 50 robots).
-            D1 = d1 * ct_f - d2 * st_f
-            D2 = d2 * ct_f + d1 * st_f
-            dD1 = -w_f * D2
-            dD2 = w_f * D1
-            ddD1 = -dw_f * D2 - w2_f * D1
-            ddD2 = dw_f * D1 - w2_f * D2
-            a = push[i]
-            if i == 0 and avoid:
-                keep = ca.logic_or(ca.logic_not(robot1_leads), p["leader_avoids"] > 0.5)
-                a = [ca.if_else(keep, a[0], 0), ca.if_else(keep, a[1], 0)]
-            xr = (P[0] + D1 + a[0], P[1] + D2 + a[1])
-            vr = (L["V"][0] + dD1, L["V"][1] + dD2)
-            ar = (L["A"][0] + ddD1, L["A"][1] + ddD2)
-            c1, c2 = xc[1 + PER_ROBOT * i], xc[2 + PER_ROBOT * i]
-            dc1 = p["k1"] * (pos[i][0] - xr[0]) + p["k2"] * (c1 - vr[0]) + ar[0]
-            dc2 = p["k3"] * (pos[i][1] - xr[1]) + p["k4"] * (c2 - vr[1]) + ar[1]
-            n2 = c1 * c1 + c2 * c2
-            v1 = ca.sqrt(n2)
-            v2 = (c1 * dc2 - c2 * dc1) / ca.fmax(n2, EPS) \
-                - p["kp"] * _wrap(x[3 * i + 2] - ca.atan2(c2, c1))
-            u += [v1, v2]
-            dchi.append((dc1, dc2))
-            refs.append((xr, vr))
-        return u, dchi, {"P": P, "refs": refs}
+        keep = ca.logic_or(ca.logic_not(robot1_leads), p["leader_avoids"] > 0.5)
+        scalars = [t, *P, *L["V"], *L["A"], *turn, p["k1"], p["k2"], p["k3"], p["k4"], p["kp"],
+                   p["tau_b"], keep, p["r"], p["R"]]
+        offsets = [ca.if_else(robot1_leads, 0, p["d1_1"]), ca.if_else(robot1_leads, 0, p["d2_1"])]
+        offsets += [p[f"d{k}_{i}"] for i in range(2, n + 1) for k in (1, 2)]
+        avoid = int(self.params["avoid"])
+        q = obs = ca.DM(0, 1)
+        if avoid:
+            # The pairs' and obstacles' push sums only the pairs on the neighbour lists of this
+            # chunk (`pairs`): the same numbers as the sum over every pair, which it runs
+            # without lists (`numeric`).
+            q = sig.chunk if sig.chunk is not None else ca.DM.zeros(pairs.chunk_size(n))
+            on = ca.if_else(p["obstacles"] > 0.5, 1, 0)
+            obs = ca.vertcat(*[sig.d[j[m]] for m in range(3) for j in self._obst], on)
+        x = sig.x if not isinstance(sig.x, list | tuple) else ca.vertcat(*sig.x)
+        fn = robots.robots_function(n, avoid, len(self._obst))
+        return fn(x, ca.vertcat(*[xc[k] for k in range(1, self.nx)]), ca.vertcat(*offsets),
+                  ca.vertcat(*scalars), q, obs)
 
     def _traced(self, xc, sig, p):
         """`law` for these symbols, traced once: the engine asks for `output` and `deriv` of
-        the same stage, and tracing the pairwise terms twice doubled the build time."""
+        the same stage."""
         memo = getattr(self, "_memo", None)
         if memo is not None and memo[0] is xc and memo[1] is sig and memo[2] is p:
             return memo[3]
@@ -469,17 +436,12 @@ class Flocking(Controller):
         return out
 
     def output(self, xc, sig, p, dt):
-        u, _, _ = self._traced(xc, sig, p)
-        return [u[k] + xc[3 + PER_ROBOT * (k // 2) + k % 2] for k in range(2 * self.n)]
+        return ca.vertsplit(self._traced(xc, sig, p)[0])
 
     def deriv(self, xc, sig, p, dt):
-        _, dchi, _ = self._traced(xc, sig, p)
+        dxc = self._traced(xc, sig, p)[1]
         self._memo = None  # the stage is traced: keep no expression graph alive
-        out = [1]  # the clock
-        for i, (dc1, dc2) in enumerate(dchi):
-            b1, b2 = xc[3 + PER_ROBOT * i], xc[4 + PER_ROBOT * i]
-            out += [dc1, dc2, -b1 / p["tau_b"], -b2 / p["tau_b"]]
-        return out
+        return [1, *ca.vertsplit(dxc)]  # the clock, then each robot's four
 
     def chunk_values(self, x, xc, p, seconds):
         """The neighbour lists (`pairs.neighbours`) for a chunk of ``seconds``: each robot on
@@ -519,11 +481,9 @@ class Flocking(Controller):
             d = ca.SX.sym("d", nd)
             ps = {q.name: ca.SX.sym(q.name) for q in self.parameters}
             sig = Signals(r=r, y=None, bias=None, d=d, x=x)
-            u, dchi, ref = self.law(xc, sig, ps)
-            vr = [c for _, v in ref["refs"] for c in v]
+            out = self.law(xc, sig, ps)
             self._numeric = ca.Function("flock", [xc, x, r, d, ca.vertcat(*ps.values())],
-                                        [ca.vertcat(*u), ca.vertcat(*vr),
-                                         ca.vertcat(*[c for pair in dchi for c in pair])])
+                                        out[2:])
         return self._numeric
 
     def initial_state(self, sig: Signals, p, dt):

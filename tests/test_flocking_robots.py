@@ -1,0 +1,68 @@
+"""The flocking law's per-robot arithmetic as vector operations (controllers/flocking/robots.py)
+and the swarm's vector motion and derived outputs (plants/swarm.py), against the independent
+NumPy closed loop of tests/_swarm_reference.py and NumPy's own figures, at many robots."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from _swarm_reference import rhs
+
+from vcl.registry import Registry
+
+REG = Registry.discover()
+
+
+@pytest.mark.parametrize("kind, avoid", [("none", 0), ("nonsmooth", 1), ("smooth", 2),
+                                         ("hard", 3)])
+@pytest.mark.parametrize("rotating, frame", [(True, "leader"), (True, "path"), (False, "path")])
+def test_the_law_of_many_robots_is_the_reference_law_robot_by_robot(kind, avoid, rotating,
+                                                                    frame):
+    """Fourteen robots crowded on 3 x 3 m (many pairs within R) with their own offsets, chi and
+    clock: every robot's v1, v2 and d(chi)/dt are the reference's."""
+    n = 14
+    rng = np.random.default_rng(avoid + 10 * rotating + (frame == "leader"))
+    plant = REG.plant("swarm")({"N": n})
+    cls = REG.controller("flocking")
+    offsets = np.vstack([[0.0, 0.0], rng.uniform(-2, 2, (n - 1, 2))])
+    params = {"avoid": avoid, "formation": int(rotating), "frame": int(frame == "leader"),
+              **{f"d{k}_{i + 1}": float(offsets[i, k - 1]) for i in range(n) for k in (1, 2)}}
+    ctrl = cls(params, plant, cls.structure_for(plant))
+    for _ in range(3):
+        t = float(rng.uniform(0, 10))
+        poses = np.column_stack([rng.uniform(1, 4, (n, 2)), rng.uniform(-4, 4, n)])
+        chi = rng.normal(0, 2, (n, 2))
+        xc = np.concatenate([[t], np.column_stack([chi, np.zeros((n, 2))]).ravel()])
+        u, _, dchi = (np.asarray(v).ravel() for v in ctrl.numeric()(
+            xc, poses.ravel(), np.zeros(2), np.zeros(9), ctrl.param_vector()))
+        want = rhs(t, np.concatenate([poses.ravel(), chi.ravel()]), kind=kind,
+                   offsets=offsets, rotating=rotating, frame=frame)
+        v1, v2 = u[0::2], u[1::2]
+        got = np.column_stack([v1 * np.cos(poses[:, 2]), v1 * np.sin(poses[:, 2]), v2]).ravel()
+        scale = 1 + np.abs(want).max()
+        assert np.abs(got - want[: 3 * n]).max() < 1e-10 * scale
+        assert np.abs(dchi - want[3 * n :]).max() < 1e-10 * scale
+
+
+def test_the_closest_pair_is_the_first_of_equal_distances_as_numpy_argmin():
+    """Robots on a square lattice (many pairs at the same closest distance) and strewn at
+    random: d_min, its pair (the first in the order (1, 2), (1, 3), ..., (2, 3), ...) and the
+    pairs below d_col are NumPy's."""
+    rng = np.random.default_rng(5)
+    for n, lattice in ((9, True), (9, False), (40, False), (2, False)):
+        plant = REG.plant("swarm")({"N": n, "d_col": 0.7})
+        if lattice:
+            xy = np.array([(0.5 * (k % 3), 0.5 * (k // 3)) for k in range(n)])
+        else:
+            xy = rng.uniform(0, 4, (n, 2))
+        x = np.column_stack([xy, rng.uniform(-3, 3, n)]).ravel()
+        u = rng.normal(0, 1, 2 * n)
+        g = np.asarray(plant.derive(0.0, x, u, np.zeros(9), plant.params), dtype=float).ravel()
+        d = np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=-1)
+        i, j = np.triu_indices(n, 1)
+        k = int(np.argmin(d[i, j]))
+        names = [v.name for v in plant.derived]
+        assert g[names.index("d_min")] == d[i, j].min()
+        assert (g[names.index("i_min")], g[names.index("j_min")]) == (i[k] + 1, j[k] + 1)
+        assert g[names.index("n_col")] == (d[i, j] < 0.7).sum()
+        assert g[names.index("v1_peak")] == np.abs(u[0::2]).max()
