@@ -24,9 +24,10 @@ import casadi as ca
 import numpy as np
 
 EPS = 1e-12
-#: ``1 + tanh(y)`` is exactly 0 in double precision for y below about -19.06; the smooth map's
-#: reach is taken at y = -20.
+#: ``1 + tanh(y)`` is exactly 0 in double precision for y below about -19.06; the pairs' smooth
+#: map is 0 below y = -`CUT`, and its reach is taken at y = -20 (a margin for rounding).
 TANH_FLOOR = 20.0
+CUT = 19.0
 
 
 def reach(kind: int, r: float, R: float) -> float:
@@ -48,13 +49,18 @@ def sigma(kind: int, d, r, R):
     return 0
 
 
-def scaled_sigma(kind: int, d, r, R):
+def scaled_sigma(kind: int, d, r, R, far: bool = False):
     """``(s, c)`` with ``c s`` the switch `sigma`, in the fewest operations per pair: the smooth
-    map as ``1 + tanh(a - b d)`` (``a``, ``b`` computed once) and ``c = 1/2`` applied after the
-    sums."""
+    map ``1 + tanh(y)``, ``y = a - b d`` (``a``, ``b`` computed once), as ``2 / (1 + exp(-2 y))``,
+    the same function (to a few units of the last place, and closer where it is small), which
+    CasADi evaluates some 3x faster than its tanh (6 against 28 ns a number); where ``1 + tanh``
+    rounds to 0 (``y`` below `CUT`), it is 0, as are all pairs beyond the reach; ``c = 1/2``
+    is applied after the sums. ``far``: some ``d`` lie far beyond the reach (every pair), where
+    ``exp`` would overflow, which takes it 5x as long: ``y`` is floored there (the same numbers)."""
     if kind == 2:
         c = np.pi / (R - r)
-        return 1 + ca.tanh(c * (R + r) - (2 * c) * d), 0.5
+        y = c * (R + r) - (2 * c) * d
+        return (2 / (1 + ca.exp(-2 * (ca.fmax(y, -CUT - 1) if far else y)))) * (y > -CUT), 0.5
     return sigma(kind, d, r, R), 1.0
 
 
@@ -129,34 +135,54 @@ def neighbours(pos: np.ndarray, vel: np.ndarray, margin: np.ndarray, reach_: flo
                  float(seconds), caps.index(fits[0]) + 1 if fits else 0)
 
 
-def _sums(X1, X2, nb, kind, r, R):
-    """Per robot (columns of the (k, n) index matrix ``nb``), the sums over its k slots, in
-    slot order, of ``s(d) / d^2 (x_i - x_j)``; and the scale ``c`` of `scaled_sigma`."""
-    k, n = nb.shape if isinstance(nb, np.ndarray) else (nb.size1(), nb.size2())
-    flat = nb.ravel(order="F").tolist() if isinstance(nb, np.ndarray) else ca.vec(nb)
-    dx = ca.repmat(ca.transpose(X1), k, 1) - ca.reshape(X1[flat], k, n)
-    dy = ca.repmat(ca.transpose(X2), k, 1) - ca.reshape(X2[flat], k, n)
+def _sums(X1, X2, nb, k: int, kind: int, r, R, far: bool = False):
+    """Per robot, the sum over its ``k`` slots, in slot order, of ``s(d) / d^2 (x_i - x_j)``,
+    ``nb`` holding the ``j`` slot after slot (robot i's slot m at ``m n + i``, a NumPy or MX
+    column); and the scale ``c`` of `scaled_sigma`. Columns throughout: no transposes."""
+    n = X1.numel()
+    idx = nb.tolist() if isinstance(nb, np.ndarray) else nb
+    dx = ca.repmat(X1, k, 1) - X1[idx]
+    dy = ca.repmat(X2, k, 1) - X2[idx]
     d2 = ca.fmax(dx * dx + dy * dy, EPS)
-    s, scale = scaled_sigma(kind, ca.sqrt(d2), r, R)
+    s, scale = scaled_sigma(kind, ca.sqrt(d2), r, R, far)
     g = s / d2
-    return ca.sum1(g * dx), ca.sum1(g * dy), scale
+    return _slot_sum(g * dx, n, k), _slot_sum(g * dy, n, k), scale
+
+
+def _slot_sum(v, n: int, k: int):
+    """Per robot, the sum of its ``k`` slots of ``v`` (slot after slot, ``n`` robots each) in
+    slot order: ``k - 1`` additions of columns of ``n``, which CasADi runs some 4x faster than
+    the product with a column of ones that `casadi.sum2` is. Dropping exact zeros from such a
+    sum changes at most the sign of a zero result."""
+    total = v[:n]
+    for m in range(1, k):
+        total = total + v[m * n : (m + 1) * n]
+    return total
 
 
 def _obstacles(X1, X2, obs, nobs: int, kind: int, r, R):
-    """The obstacles' push on every robot, one obstacle after another: obstacle k of radius
-    rho at ``o`` pushes robot i by ``sigma(|x_i - o| - rho) / (|x_i - o| (|x_i - o| - rho))
-    (x_i - o)`` (the clearance floored at 1 mm), when it has a radius and ``obs[-1]`` (on)."""
+    """The obstacles' push on every robot, ``(push1, push2)``: obstacle k of radius rho at
+    ``o`` pushes robot i by ``sigma(|x_i - o| - rho) / (|x_i - o| (|x_i - o| - rho)) (x_i - o)``
+    (the clearance floored at 1 mm), when it has a radius and ``obs[-1]`` (on); zeros, computed
+    without a tanh per robot and obstacle, when none does."""
+    n = X1.numel()
     on = obs[3 * nobs] > 0.5
-    out1, out2 = [], []
+    out1, out2 = ca.MX.zeros(n), ca.MX.zeros(n)
+    there = 0
     for k in range(nobs):
         ox, oy, orad = obs[k], obs[nobs + k], obs[2 * nobs + k]
         dx, dy = X1 - ox, X2 - oy
         dc = ca.sqrt(ca.fmax(dx * dx + dy * dy, EPS))
         clear = ca.fmax(dc - orad, 1e-3)
         g = ca.if_else(ca.logic_and(on, orad > 0), sigma(kind, clear, r, R) / (dc * clear), 0)
-        out1.append(g * dx)
-        out2.append(g * dy)
-    return out1, out2
+        out1, out2 = out1 + g * dx, out2 + g * dy
+        there = ca.logic_or(there, orad > 0)
+    if not nobs:
+        return out1, out2
+    # Short-circuited: with no obstacle on the arena (or their push off) nothing of it is
+    # computed (a tanh per robot and obstacle, a tenth of the push of 200 robots).
+    both = ca.if_else(ca.logic_and(on, there), ca.vertcat(out1, out2), ca.MX.zeros(2 * n), True)
+    return both[:n], both[n:]
 
 
 @functools.lru_cache(maxsize=16)
@@ -180,12 +206,12 @@ def push_function(n: int, kind: int, nobs: int) -> ca.Function:
         t0, seconds, level = q[k + 5 * n], q[k + 5 * n + 1], q[k + 5 * n + 2]
         lists = ca.MX.sym("nb", k)
         args = [X1, X2, lists, r, R]
-        full = np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=int).T
-        a1, a2, scale = _sums(X1, X2, full, kind, r, R)
+        # Every pair: robot i's slot m holds the m-th robot other than i.
+        full = np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=int)
+        a1, a2, scale = _sums(X1, X2, full.ravel(order="F"), n - 1, kind, r, R, far=True)
         cases = [ca.Function("every", args, [a1, a2])]
         for c in caps:
-            b1, b2, _ = _sums(X1, X2, ca.transpose(ca.reshape(lists[: n * c], n, c)), kind, r,
-                              R)
+            b1, b2, _ = _sums(X1, X2, lists[: n * c], c, kind, r, R)
             cases.append(ca.Function(f"listed{c}", args, [b1, b2]))
         # Only the case taken is run.
         pick = ca.Function.conditional("pick", cases[:-1], cases[-1])
@@ -195,10 +221,11 @@ def push_function(n: int, kind: int, nobs: int) -> ca.Function:
         inside = ca.logic_and(ca.logic_and(tau >= 0, tau <= seconds * (1 + 1e-9) + 1e-12),
                               strayed <= 0)
         o1, o2 = pick(ca.if_else(inside, level, 0), X1, X2, nb, r, R)
-        push1, push2 = scale * ca.transpose(o1), scale * ca.transpose(o2)
+        push1, push2 = scale * o1, scale * o2
     else:
         push1, push2 = ca.MX.zeros(1), ca.MX.zeros(1)
-    for g1, g2 in zip(*_obstacles(X1, X2, obs, nobs, kind, r, R), strict=True):
-        push1, push2 = push1 + g1, push2 + g2
+    if nobs:
+        o1, o2 = _obstacles(X1, X2, obs, nobs, kind, r, R)
+        push1, push2 = push1 + o1, push2 + o2
     return ca.Function(f"push{n}_{kind}_{nobs}", [X1, X2, t, q, r, R, obs], [push1, push2],
                        {"never_inline": True})
