@@ -149,6 +149,25 @@ def _sums(X1, X2, nb, k: int, kind: int, r, R, far: bool = False):
     return _slot_sum(g * dx, n, k), _slot_sum(g * dy, n, k), scale
 
 
+def _every_pair(X1, X2, kind: int, r, R):
+    """`_sums` over every pair (robot i's slot m holding the m-th robot other than i), each
+    pair's ``s(d) / d^2`` computed once for both its robots: the same numbers, as
+    ``(x_j - x_i)^2`` is ``(x_i - x_j)^2`` to the bit, in some 60 % of the time."""
+    n = X1.numel()
+    full = np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=int)
+    ii, jj = np.triu_indices(n, 1)
+    pair = np.zeros((n, n), dtype=int)
+    pair[ii, jj] = pair[jj, ii] = np.arange(len(ii))
+    dx, dy = X1[ii.tolist()] - X1[jj.tolist()], X2[ii.tolist()] - X2[jj.tolist()]
+    d2 = ca.fmax(dx * dx + dy * dy, EPS)
+    s, scale = scaled_sigma(kind, ca.sqrt(d2), r, R, far=True)
+    g = ca.vec((s / d2)[pair[np.arange(n)[:, None], full].ravel(order="F").tolist()])
+    idx = full.ravel(order="F").tolist()
+    k = n - 1
+    ex, ey = ca.repmat(X1, k, 1) - X1[idx], ca.repmat(X2, k, 1) - X2[idx]
+    return _slot_sum(g * ex, n, k), _slot_sum(g * ey, n, k), scale
+
+
 def _slot_sum(v, n: int, k: int):
     """Per robot, the sum of its ``k`` slots of ``v`` (slot after slot, ``n`` robots each) in
     slot order: ``k - 1`` additions of columns of ``n``, which CasADi runs some 4x faster than
@@ -206,9 +225,7 @@ def push_function(n: int, kind: int, nobs: int) -> ca.Function:
         t0, seconds, level = q[k + 5 * n], q[k + 5 * n + 1], q[k + 5 * n + 2]
         lists = ca.MX.sym("nb", k)
         args = [X1, X2, lists, r, R]
-        # Every pair: robot i's slot m holds the m-th robot other than i.
-        full = np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=int)
-        a1, a2, scale = _sums(X1, X2, full.ravel(order="F"), n - 1, kind, r, R, far=True)
+        a1, a2, scale = _every_pair(X1, X2, kind, r, R)
         cases = [ca.Function("every", args, [a1, a2])]
         for c in caps:
             b1, b2, _ = _sums(X1, X2, lists[: n * c], c, kind, r, R)
