@@ -1,6 +1,6 @@
 """The swarm's speed (issue 9): compile and step figures of the engine, and the arena's frames in
-headless Chromium. ``vcl bench --swarm`` or ``python -m vcl.bench_swarm [--n 10,50,100]
-[--runs 3] [--browser N] [--json]``.
+headless Chromium. ``vcl bench --swarm [--swarm-n 10,50,100] [--swarm-runs 3] [--swarm-browser N]
+[--json]`` (each ``--swarm-X`` is ``python -m vcl.bench_swarm --X``).
 
 Engine: for each number of robots, the time to build the flocking law and compile the RK4 step,
 the time to warm every chunk shape, and the real-time factor of one session at dt = 1 ms
@@ -178,7 +178,9 @@ def arena_figure(n: int, seconds: float = 8.0, tab: str | None = None) -> ArenaF
                        round(ms[int(0.9 * len(ms))], 2), round(main), drawn, tab)
 
 
-def main(argv: list[str] | None = None) -> int:
+def parser() -> argparse.ArgumentParser:
+    """The options of ``python -m vcl.bench_swarm`` (``vcl bench --swarm`` maps its own
+    ``--swarm-*`` options onto them)."""
     ap = argparse.ArgumentParser(prog="python -m vcl.bench_swarm", description=__doc__)
     ap.add_argument("--n", default="10,50,100", help="numbers of robots for the engine")
     ap.add_argument("--avoid", default="2,0", help="avoidance switches (flocking's 'avoid')")
@@ -193,9 +195,14 @@ def main(argv: list[str] | None = None) -> int:
                     help="simulated seconds before each measured stretch (default 1)")
     ap.add_argument("--fixed", action="store_true",
                     help="a non-rotating formation (default the law's: turned by robot 1's "
-                         "heading, which whips a long V's tail round at tens of m/s)")
+                         "heading, so that a robot d m from the leader moves at 2d m/s on "
+                         "Table 5-1's circle)")
     ap.add_argument("--json", action="store_true")
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
     law: dict[str, float] = {}
     if args.shape is not None:
         law["shape"] = args.shape

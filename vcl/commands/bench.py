@@ -74,12 +74,27 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     m.add_argument("--swarm", action="store_true",
                    help="the robot swarm's build time, instructions per step and real-time "
                    "factor per number of robots, and the largest number kept at real time "
-                   "(python -m vcl.bench_swarm has more options)")
+                   "(each --swarm-X is python -m vcl.bench_swarm's --X)")
     m.add_argument("--swarm-n", default="10,50,100", metavar="N,...",
                    help="with --swarm: numbers of robots (default 10,50,100)")
+    m.add_argument("--swarm-avoid", default="2,0", metavar="K,...",
+                   help="with --swarm: avoidance switches (flocking's avoid; default 2,0: "
+                   "smooth, none)")
+    m.add_argument("--swarm-shape", type=int, default=None, metavar="K",
+                   help="with --swarm: the formation (0 V, 1 abreast, 2 grid, 3 ring; default "
+                   "the law's V)")
+    m.add_argument("--swarm-fixed", action="store_true",
+                   help="with --swarm: a non-rotating formation")
+    m.add_argument("--swarm-settle", type=float, default=1.0, metavar="S",
+                   help="with --swarm: simulated seconds run before each measured stretch "
+                   "(default 1)")
+    m.add_argument("--swarm-runs", type=_positive(int), default=3, metavar="N",
+                   help="with --swarm: measured stretches per number of robots (default 3)")
     m.add_argument("--swarm-browser", type=int, default=0, metavar="N",
                    help="with --swarm: also the arena's frames per second with N robots in "
                    "headless Chromium (needs playwright)")
+    m.add_argument("--swarm-tab", default=None, metavar="TAB",
+                   help="with --swarm-browser: the page's tab shown while the arena is timed")
     m.add_argument("--engine", action="store_true",
                    help="one period of DC motor + PID in the engine: the whole period, its "
                    "compiled function through the buffer and through DM, and a call per "
@@ -142,8 +157,7 @@ def run(args: argparse.Namespace) -> int:
     if args.swarm:
         from ..bench_swarm import main as swarm_main
 
-        return swarm_main(["--n", args.swarm_n, "--browser", str(args.swarm_browser),
-                           *(["--json"] if args.json else [])])
+        return swarm_main(swarm_argv(args))
     if args.redraw:
         return _redraw(args, progress)
     if args.lecture:
@@ -162,6 +176,19 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(format_report(rep, cfg))
     return 0
+
+
+def swarm_argv(args: argparse.Namespace) -> list[str]:
+    """``python -m vcl.bench_swarm``'s arguments for ``vcl bench --swarm``'s ``--swarm-*``."""
+    out = ["--n", args.swarm_n, "--avoid", args.swarm_avoid, "--settle", repr(args.swarm_settle),
+           "--runs", str(args.swarm_runs), "--browser", str(args.swarm_browser)]
+    if args.swarm_shape is not None:
+        out += ["--shape", str(args.swarm_shape)]
+    if args.swarm_fixed:
+        out.append("--fixed")
+    if args.swarm_tab:
+        out += ["--tab", args.swarm_tab]
+    return out + (["--json"] if args.json else [])
 
 
 def _mpc(args: argparse.Namespace, progress: Callable[[str], None]) -> int:
