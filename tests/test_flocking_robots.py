@@ -66,3 +66,36 @@ def test_the_closest_pair_is_the_first_of_equal_distances_as_numpy_argmin():
         assert (g[names.index("i_min")], g[names.index("j_min")]) == (i[k] + 1, j[k] + 1)
         assert g[names.index("n_col")] == (d[i, j] < 0.7).sum()
         assert g[names.index("v1_peak")] == np.abs(u[0::2]).max()
+
+
+def test_the_default_v_is_table_5_1_arms_up_to_9_robots_then_filled_in():
+    """Up to 9 robots the V's arms (Table 5-1's (-0.5, -0.5), (-0.5, 0.5), a row each further
+    pair); from 10 robots the V filled row by row: every place on the lattice of rows k with
+    k + 1 places two spacings apart, the rows before the last full. The doc's distances: the
+    arms would put robot 100 35 m from the leader (70 m/s at 2 rad/s), filled in 9 m (18 m/s),
+    robot 200's farthest 13 m."""
+    import math
+
+    from controllers.flocking import DOC, default_offsets
+
+    s = 0.5
+    for n in range(1, 10):
+        want = [(0.0, 0.0)] + [(-s * ((i + 1) // 2), s * ((i + 1) // 2) * (-1 if i % 2 else 1))
+                               for i in range(1, n)]
+        assert np.allclose(default_offsets(n, 0, s), want)
+    for n in (10, 37, 100, 200):
+        got = default_offsets(n, 0, s)
+        rows = math.ceil((math.sqrt(8 * n + 1) - 3) / 2)  # (rows + 1) (rows + 2) / 2 >= n
+        lattice = {(-s * k, s * (2 * j - k)) for k in range(rows + 1) for j in range(k + 1)}
+        full = {p for p in lattice if p[0] > -s * rows}
+        places = {(float(a), float(b)) for a, b in got}
+        assert len(places) == n and places <= lattice and full <= places
+        d = np.linalg.norm(got[:, None] - got[None], axis=-1) + 9 * np.eye(n)
+        assert d.min() == pytest.approx(s * math.sqrt(2))
+    arms_100 = math.hypot(s * 50, s * 50)
+    far = {n: np.hypot(*default_offsets(n, 0, s).T).max() for n in (100, 200)}
+    text = " ".join(DOC.split())
+    assert (f"the last of 100 robots {arms_100:.0f} m from the leader" in text
+            and f"at {2 * arms_100:.0f} m/s" in text)
+    assert f"100 robots is {far[100]:.0f} m away ({2 * far[100]:.0f} m/s)" in text
+    assert f"of 200 robots {far[200]:.0f} m" in text

@@ -87,7 +87,12 @@ $x_{3,1}$, as (5-51) prints it (the default: with it the lab reproduces DESIGN.m
 simulation of Table 5-1, robot 3's 150 rad/s turn at $t$ = 0.014 s included), or the path's
 heading. With $\theta = 0$ the offsets (-0.5, ±0.5) of
 Table 5-1 put robots 2 and 3 behind the leader, one on each side. The default offsets
-(**shape**, **spacing**) extend Table 5-1's V to any number of robots.
+(**shape**, **spacing**) extend Table 5-1's V to any number of robots: up to 9 robots its two
+arms, a row behind and aside per pair; from 10 robots the V filled in row by row (row $k$, $k$
+spacings behind the leader, holds $k + 1$ robots two spacings apart, its outermost first). Its
+arms alone would put the last of 100 robots 35 m from the leader, where a rotating formation
+turning at 2 rad/s swings its place round at 71 m/s; filled in, the farthest of 100 robots is
+9 m away (18 m/s), of 200 robots 13 m. A line abreast and a ring still grow as $N$.
 
 ### Collision avoidance
 
@@ -129,10 +134,34 @@ PER_ROBOT = 4
 EPS = 1e-12
 
 
+#: Robots up to which the default V is its two arms; from one more, the V filled row by row.
+V_OPEN = 9
+
+
+def _wedge(n: int, spacing: float) -> np.ndarray:
+    """A V filled row by row: row k (k spacings behind the leader) holds k + 1 robots at
+    2 spacings from each other, its outermost first (left, right), then inwards."""
+    pts: list[tuple[float, float]] = []
+    row = 0
+    while len(pts) < n:
+        lo, hi, order = 0, row, []
+        while lo <= hi:
+            order += [lo] if lo == hi else [lo, hi]
+            lo, hi = lo + 1, hi - 1
+        pts += [(-spacing * row, spacing * (2 * j - row)) for j in order]
+        row += 1
+    return np.array(pts[:n])
+
+
 def default_offsets(n: int, shape: int, spacing: float) -> np.ndarray:
     """(n, 2) offsets of a formation `SHAPES`; robot 1 (the leader) at 0."""
     k = np.arange(n)
     if shape == 0:  # Table 5-1's V: robots 2 and 3 at (-0.5, -0.5), (-0.5, 0.5), then rows behind
+        if n > V_OPEN:
+            # Its arms alone put robot N some N/2 spacings behind and aside, 35 m at 100 robots,
+            # whose place swings round at 71 m/s as the formation turns at 2 rad/s: filled in,
+            # the farthest is some sqrt(N) spacings away (9 m at 100 robots).
+            return _wedge(n, spacing)
         row = (k + 1) // 2
         side = np.where(k % 2 == 1, -1.0, 1.0)
         return np.column_stack([-spacing * row, side * spacing * row])
