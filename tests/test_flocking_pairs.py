@@ -137,3 +137,31 @@ def test_the_sum_over_every_pair_is_the_textbook_sum():
                 want[i] += (0.5 + 0.5 * np.tanh(np.pi * (R + r - 2 * d) / (R - r))) * dv / d**2
     got = np.column_stack([np.asarray(p1).ravel(), np.asarray(p2).ravel()])
     assert np.abs(got - want).max() < 1e-12 * max(1.0, np.abs(want).max())
+
+
+def test_the_lists_hold_exactly_the_pairs_whose_straight_paths_come_within_reach():
+    """`pairs.neighbours` against a plain double loop: robot j is on i's list when the closest
+    approach of their straight paths over the chunk (sampled at 2001 instants) is within reach
+    plus both margins, and not when it stays beyond (0.1 % either side: the sampling's
+    resolution)."""
+    rng = np.random.default_rng(11)
+    T, reach = 0.05, 1.04
+    ts = np.linspace(0, T, 2001)
+    levels = set()
+    for _ in range(12):
+        n = int(rng.choice([2, 7, 30]))
+        pos = rng.uniform(0, 4, (n, 2))
+        vel = rng.normal(0, 10, (n, 2))
+        margin = rng.uniform(0, 0.2, n)
+        chunk = pairs.neighbours(pos, vel, margin, reach, 0.0, T)
+        levels.add(chunk.level)
+        for i in range(n):
+            got = set(chunk.nb[i].tolist()) - {i} if chunk.level else set(range(n)) - {i}
+            for j in set(range(n)) - {i}:
+                d = np.hypot(*(pos[i] - pos[j] + np.outer(ts, vel[i] - vel[j])).T).min()
+                cut = reach + margin[i] + margin[j]
+                if d < cut * 0.999:
+                    assert j in got, (i, j)
+                elif d > cut * 1.001 and chunk.level:
+                    assert j not in got, (i, j)
+    assert len(levels - {0}) >= 2
