@@ -45,7 +45,7 @@ from .solvers import ButcherTable, explicit_rk_step
 from .workers import lower_priority
 
 __all__ = ["Evaluation", "Layout", "StepProgram", "compile_program", "chunk_shapes", "BLOW_UP",
-           "PACKED_MAX", "EXPAND_MAX"]
+           "PACKED_MAX", "EXPAND_MAX", "MAP_MAX"]
 
 #: A state beyond this magnitude counts as a diverging run.
 BLOW_UP = 1e9
@@ -72,6 +72,12 @@ PACKED_MAX = 32
 #: so a small step gains 1.7x from expansion at little cost, and a large one pays seconds and
 #: hundreds of MB per structure for at most 1.7x (the 50-robot swarm's warm-up: 34 s expanded).
 EXPAND_MAX = 5000
+
+#: Sessions per mapped call (`StepProgram.run_recorded_many`). A batch is cut into powers of two
+#: up to this, so a structure holds at most 7 mapped functions per chunk shape (each a small
+#: wrapper of the packed function it maps), and no single call holds the event loop for more
+#: than about 64 sessions' arithmetic.
+MAP_MAX = 64
 
 
 def chunk_shapes(period: int, every: int) -> list[tuple[int, tuple[int, int]]]:
@@ -172,6 +178,8 @@ class StepProgram:
     _packed: OrderedDict[tuple, Evaluation] = field(default_factory=OrderedDict)
     #: The fully varying variants built by `warm`: the fallback of every chunk, never evicted.
     _pinned: dict[tuple, Evaluation] = field(default_factory=dict)
+    #: ``_pinned`` variants mapped over 2, 4, ... `MAP_MAX` sessions, by (key, sessions).
+    _mapped: dict[tuple, Evaluation] = field(default_factory=dict)
     #: Keys the background packer is building (each is submitted once).
     _in_flight: set[tuple] = field(default_factory=set)
     _lock: threading.Lock = field(default_factory=threading.Lock)
@@ -255,6 +263,61 @@ class StepProgram:
         rec = res[nz + nz * k : nz + (nz + nr) * k].reshape(nr, k, order="F")
         total, peak = res[-2], res[-1]
         return z_end, z_rec, rec, bool(np.isfinite(total) and peak <= BLOW_UP)
+
+    def run_recorded_many(
+        self, z0: np.ndarray, t0: np.ndarray, grid: np.ndarray, p: np.ndarray,
+        bias: np.ndarray, every: int, left: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+        """`run_recorded` of ``B`` sessions of this structure whose chunks start on the record
+        grid (``first = 0``), in one mapped call per power of two of sessions (CasADi's
+        ``map`` of the fully varying variant `warm` pins: the same arithmetic, so the same
+        numbers to the last bit as the sessions' calls one by one).
+
+        Shapes, a row per session: ``z0`` (B, nz), ``t0`` (B,), ``grid`` (B, sub * n + 1, W),
+        ``p`` (B, np), ``bias`` (B, nb), ``left`` (B, n, W) or None. Returns ``z_end``
+        (B, nz), ``z_rec`` (B, nz, k), ``rec`` (B, nrec, k) and whether each stayed healthy
+        (B,); None when the variant is not built yet (the caller then steps one by one).
+        """
+        B, T, _ = grid.shape
+        n = (T - 1) // self.sub
+        key = (n, (True,) * self.layout.width, (0, every), (True,) * grid.shape[2]
+               if left is not None else ())
+        with self._lock:
+            if key not in self._pinned:
+                return None
+        if self.chunk is not None:  # a controller's chunk values, each session its own
+            p = np.stack([self.step_params(z, q, n * self.dt) for z, q in zip(z0, p, strict=True)])
+        parts = [z0, p, bias, t0[:, None], grid.reshape(B, -1)]
+        if left is not None:
+            parts.append(left.reshape(B, -1))
+        X = np.concatenate(parts, axis=1)  # row b: session b's argument, as `_call` lays it
+        out = []
+        done = 0
+        while done < B:
+            size = min(MAP_MAX, 1 << ((B - done).bit_length() - 1))
+            out.append(self._mapped_fn(key, size)([X[done : done + size].ravel()])
+                       .reshape(size, -1))
+            done += size
+        res = np.concatenate(out) if len(out) > 1 else out[0]
+        lay = self.layout
+        nz, nr = lay.nx + lay.nxc, lay.nrec
+        k = len(range(0, n, every))
+        z_end = res[:, :nz]
+        z_rec = res[:, nz : nz + nz * k].reshape(B, k, nz).transpose(0, 2, 1)
+        rec = res[:, nz + nz * k : nz + (nz + nr) * k].reshape(B, k, nr).transpose(0, 2, 1)
+        healthy = np.isfinite(res[:, -2]) & (res[:, -1] <= BLOW_UP)
+        return z_end, z_rec, rec, healthy
+
+    def _mapped_fn(self, key: tuple, size: int) -> Evaluation:
+        """The pinned variant ``key`` over ``size`` sessions (itself for one): a Map node
+        around the packed function, built in well under a millisecond."""
+        with self._lock:
+            fn = self._pinned[key] if size == 1 else self._mapped.get((key, size))
+        if fn is None:
+            fn = Evaluation(self._pinned[key].fn.map(size))
+            with self._lock:
+                self._mapped[(key, size)] = fn
+        return fn
 
     def _call(self, n: int, record: tuple[int, int] | None, z0: np.ndarray, t0: float,
               grid: np.ndarray, p: np.ndarray, bias: np.ndarray,

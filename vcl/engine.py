@@ -13,7 +13,7 @@ import dataclasses
 import functools
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal, TypeVar
 
@@ -21,7 +21,7 @@ import numpy as np
 
 from .compile import BLOW_UP, StepProgram, chunk_shapes, compile_program
 from .controller import Controller, ControlStructure, Signals
-from .history import History
+from .history import History, HistoryFull
 from .model import ParameterError, validate_params
 from .plant import Plant
 from .signals import Signal
@@ -29,7 +29,7 @@ from .solvers import RK4, SOLVERS, ButcherTable
 
 __all__ = [
     "Simulation", "Diverged", "Mode", "EngineSettings", "ConfigError", "Wiring", "chunk_length",
-    "record_columns", "Change",
+    "record_columns", "Change", "advance_together",
 ]
 
 Mode = Literal["manual", "auto"]
@@ -463,18 +463,24 @@ class Simulation:
     # ------------------------------------------------------------------ signals at instants
     def _stage_inputs(
         self, times: np.ndarray, u_manual: np.ndarray | None, delayed: bool = True,
-        left: bool = False,
+        left: bool = False, out: np.ndarray | None = None,
     ) -> np.ndarray:
-        """Stage inputs of the compiled step at ``times`` (n, stages) -> (n, stages, width).
+        """Stage inputs of the compiled step at ``times`` (..., ) -> (..., width), into ``out``
+        when given.
 
         With ``delayed=False`` the dead-time block is left at zero: enough for a probe, whose
         outputs (u and y at the start of a step) do not depend on it. With ``left`` the
         signals' values just before ``times`` (`vcl.signals.Signal.left`).
         """
         lay = self._program().layout
-        S = np.zeros((*times.shape, lay.width))
+        S = np.zeros((*times.shape, lay.width)) if out is None else out
+        # Most signals of a running class hold still (a constant, a step long past): one
+        # number each, written into its column, instead of an array made and copied.
+        since = None if left or not times.size else float(times.min())
 
-        def value(sig: Signal) -> np.ndarray:
+        def value(sig: Signal) -> np.ndarray | float:
+            if since is not None and (v := sig.held(since)) is not None:
+                return v
             return sig.left(times) if left else sig(times)
 
         c = 0
@@ -692,56 +698,23 @@ class Simulation:
         self._sampled_at = self.k
 
     def _chunk(self, n: int) -> np.ndarray:
-        w = self.wiring()
-        prog = w.program
-        lay = prog.layout
-        dt = self._settings.dt
-        k0 = self.k
-        t_start = self.t
-        # Stage inputs on the grid of sub-steps shared by consecutive RK stages (see StepProgram).
-        grid_t = prog.grid_times(k0, n)
-        u_hold = self.u_hold if self._sampled_auto() else None
-        G = self._stage_inputs(grid_t[None, :], u_hold)[0]
-        # One pass for both: a NaN or an infinity in a column shows in its min or its max.
-        lo, hi = G.min(axis=0), G.max(axis=0)
-        if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
-            self._bad_signal(G, grid_t)
-        varying = lo != hi
-        # Where a signal varies it may jump at a step's end: the last RK stage of that step
-        # takes the value just before the jump (the next step's first, the value after).
-        left = None
-        if varying.any() and not all(s.continuous for s in self.signals.values()):
-            ends = grid_t[prog.sub :: prog.sub]
-            left = self._stage_inputs(ends[None, :], u_hold, left=True)[0].T
-            if not np.isfinite(left).all():
-                self._bad_signal(left.T, ends)
-        t_steps = (k0 + np.arange(n)) * dt
-        z0 = self._z()
-        every = self._settings.record_every
-        first = min((-k0) % every, n)  # the record grid is counted from Clear
-        sel = np.arange(first, n, every)
-        if lay.delayed:
-            # The dead-time history needs the MV of every step.
-            z_all, rec = prog.run(z0, t_start, G.T, self._params(), self._bias_vector(), left)
-            self._require_healthy(n, z_all, rec, t_start)
-            self._delay.push(t_steps, rec[: lay.nu], keep=self.dead_time())
-            z_sel = np.hstack([z0[:, None], z_all[:, :-1]])[:, sel]
-            z_end, rec_sel = z_all[:, -1], rec[:, sel]
-        else:
-            z_end, z_sel, rec_sel, healthy = prog.run_recorded(
-                z0, t_start, G.T, self._params(), self._bias_vector(), first, every, left,
-                varying)
-            if not healthy:  # CasADi's check failed: rerun in full to say where and why
-                z_all, rec = prog.run(z0, t_start, G.T, self._params(), self._bias_vector(),
-                                      left)
-                self._require_healthy(n, z_all, rec, t_start, flagged=True)
-        out = self._rows(w, t_steps[sel], z_sel, rec_sel[: lay.nu], rec_sel[lay.nu :],
-                         G[prog.sub * sel, :])
-        self.x = z_end[: lay.nx].copy()
-        self.xc = z_end[lay.nx :].copy()
-        self.k = k0 + n
-        self.history.append(out)
+        out = _chunks([self], n)[0]
+        if isinstance(out, Exception):
+            raise out
         return out
+
+    def _batch_key(self, n: int) -> tuple | None:
+        """What this simulation must share with others to advance ``n`` steps in one mapped
+        call with them (`advance_together`), or None when its next ``n`` steps are not one
+        chunk that starts on the record grid: a plant with dead time, a discrete plant, a
+        sampled controller in Auto (their chunks are cut at samples) step alone."""
+        st = self._settings
+        every = st.record_every
+        if (not 0 < n <= st.period_steps or n % every or self.k % every
+                or self._sampled_auto() or self._plant_steps() or self.dead_time() > 0):
+            return None
+        w = self.wiring()
+        return (id(w.program), w.columns, n, every)
 
     def _bad_signal(self, G: np.ndarray, times: np.ndarray) -> None:
         """Raise `Diverged` naming the signal that became non-finite (a ramp of 1e308/s...)."""
@@ -788,27 +761,6 @@ class Simulation:
             "Change the parameters or press Clear.",
             kept,
         )
-
-    def _rows(self, w: Wiring, t: np.ndarray, z: np.ndarray, u: np.ndarray, y: np.ndarray,
-              S0: np.ndarray) -> np.ndarray:
-        """Recorded rows: every source stacked once, then the columns picked by one index.
-
-        ``y`` holds the outputs and then the derived outputs, as the compiled step returns them.
-        """
-        ncv, nu, nd = len(w.cv_idx), len(self.plant.inputs), len(self.plant.disturbances)
-        r = S0[:, :ncv].T
-        d = S0[:, ncv + nu : ncv + nu + nd].T
-        if self.mode == "auto":
-            e = r - y[list(w.cv_idx)]
-        else:
-            r = e = np.full((ncv, t.size), np.nan)
-        # A sampled controller's own record, held since its last sample (empty in Manual).
-        n = len(self.controller.recorded) if self.controller.sampled else 0
-        held = (self._recorded if self._sampled_auto() and self._recorded.size == n
-                else np.full(n, np.nan))
-        stacked = np.vstack([t[None, :], z[: len(self.plant.states)], u, y, d, r, e,
-                             np.repeat(held[:, None], t.size, axis=1)])
-        return np.ascontiguousarray(stacked[w.row_index].T)
 
     # ------------------------------------------------------------------ changes (at boundaries)
     def _record(self, change: Change) -> None:
@@ -1242,3 +1194,190 @@ def _names(plant: Plant) -> tuple[tuple[str, ...], ...]:
     """Names of a plant's variables, group by group (equal: the same record columns)."""
     return tuple(tuple(v.name for v in g) for g in
                  (plant.states, plant.inputs, plant.outputs, plant.disturbances))
+
+
+# ---------------------------------------------------------------------- chunks, one or many
+def advance_together(sims: Sequence[Simulation], steps: Sequence[int]
+                     ) -> list[np.ndarray | Exception]:
+    """Advance each of ``sims`` by its ``steps`` (batched stepping, issue 13).
+
+    Simulations whose next steps are one chunk of the same compiled structure
+    (`Simulation._batch_key`: the common case of a class on one plant) advance together, one
+    mapped call into CasADi for all of them, each with its own state, parameters, signals and
+    mode; the others advance one by one (`Simulation.advance`). Either way the numbers are the
+    same to the last bit. Returns, per simulation, the rows it recorded or the exception its
+    advance raised (`Diverged`, `vcl.history.HistoryFull`, a module's bug), so that one
+    session's failure is its own.
+    """
+    results: list[np.ndarray | Exception | None] = [None] * len(sims)
+    groups: dict[tuple, list[int]] = {}
+    alone: list[int] = []
+    for i, (sim, n) in enumerate(zip(sims, steps, strict=True)):
+        try:
+            key = sim._batch_key(n)
+        except Exception as exc:  # noqa: BLE001 - a module's bug stops its session only
+            results[i] = exc
+            continue
+        if key is None:
+            alone.append(i)
+        else:
+            groups.setdefault(key, []).append(i)
+    for idx in groups.values():
+        if len(idx) == 1:
+            alone += idx
+            continue
+        try:
+            outs = _chunks([sims[i] for i in idx], steps[idx[0]])
+        except Exception:  # noqa: BLE001 - a bug of the batch: find whose, one by one
+            alone += idx
+            continue
+        for i, out in zip(idx, outs, strict=True):
+            results[i] = out
+    for i in alone:
+        try:
+            results[i] = sims[i].advance(steps[i])
+        except Exception as exc:  # noqa: BLE001 - handed to the caller, per session
+            results[i] = exc
+    return results  # type: ignore[return-value]
+
+
+def _chunks(sims: list[Simulation], n: int) -> list[np.ndarray | Exception]:
+    """``n`` steps of each of ``sims``: one simulation's chunk (`Simulation.advance` cuts them),
+    or several that share a `_batch_key`. The same code serves both, so that there is one way
+    to step: stage inputs per session, their checks for all at once, one compiled call (mapped
+    over the sessions when there are several), the recorded rows of all cut in one indexing.
+
+    Returns per simulation its rows, or the `Diverged` or `HistoryFull` that stopped it (its
+    state and history then those before the chunk, but for the good steps `Diverged` keeps).
+    """
+    B = len(sims)
+    w = sims[0].wiring()
+    prog = w.program
+    lay = prog.layout
+    st = sims[0]._settings
+    dt, every, m = st.dt, st.record_every, prog.sub
+    results: list[np.ndarray | Exception | None] = [None] * B
+    k0 = np.array([s.k for s in sims])
+    # The times of `StepProgram.grid_times`, a row per session (the same arithmetic).
+    grid_t = (m * k0[:, None] + np.arange(m * n + 1)) * dt / m
+    holds = [s.u_hold if s._sampled_auto() else None for s in sims]
+    G = np.zeros((B, m * n + 1, lay.width))
+    for b, s in enumerate(sims):
+        s._stage_inputs(grid_t[b], holds[b], out=G[b])
+    # One pass for both: a NaN or an infinity in a column shows in its min or its max.
+    lo, hi = G.min(axis=1), G.max(axis=1)
+    for b in np.flatnonzero(~(np.isfinite(lo).all(axis=1) & np.isfinite(hi).all(axis=1))):
+        results[b] = _raised(sims[b]._bad_signal, G[b], grid_t[b])
+    varying = lo != hi
+    # Where a signal varies it may jump at a step's end: the last RK stage of that step
+    # takes the value just before the jump (the next step's first, the value after).
+    lefts: list[np.ndarray | None] = [None] * B
+    for b, s in enumerate(sims):
+        if results[b] is None and varying[b].any() and not all(
+                sig.continuous for sig in s.signals.values()):
+            ends = grid_t[b, m::m]
+            left = s._stage_inputs(ends, holds[b], left=True)
+            if np.isfinite(left).all():
+                lefts[b] = left
+            else:
+                results[b] = _raised(s._bad_signal, left, ends)
+    live = [b for b in range(B) if results[b] is None]
+    first = min(int(-k0[0]) % every, n)  # the record grid is counted from Clear
+    sel = np.arange(first, n, every)
+    t_steps = (k0[:, None] + np.arange(n)) * dt
+    batch = None
+    if len(live) > 1:  # sessions of a batch start on the record grid (first = 0)
+        jumps = any(lefts[b] is not None for b in live)
+        batch = prog.run_recorded_many(
+            np.stack([sims[b]._z() for b in live]), t_steps[live, 0], G[live],
+            np.stack([sims[b]._params() for b in live]),
+            np.stack([sims[b]._bias_vector() for b in live]), every,
+            np.stack([lefts[b] if lefts[b] is not None else G[b, m::m] for b in live])
+            if jumps else None)
+    parts: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    for j, b in enumerate(live):
+        if batch is not None and batch[3][j]:
+            parts[b] = (batch[0][j], batch[1][j], batch[2][j])
+            continue
+        try:  # alone, or unhealthy in the batch: the session's own call says where and why
+            parts[b] = _chunk_alone(sims[b], n, G[b], lefts[b], varying[b], t_steps[b], first)
+        except Diverged as exc:
+            results[b] = exc
+    ok = [b for b in live if b in parts]
+    if ok:
+        z_end = np.stack([parts[b][0] for b in ok])
+        rows = _rows([sims[b] for b in ok], w, t_steps[ok][:, sel],
+                     np.stack([parts[b][1] for b in ok]), np.stack([parts[b][2] for b in ok]),
+                     G[ok][:, m * sel, :])
+        for j, b in enumerate(ok):
+            s, out = sims[b], np.ascontiguousarray(rows[j])
+            s.x = z_end[j, : lay.nx].copy()
+            s.xc = z_end[j, lay.nx :].copy()
+            s.k = int(k0[b]) + n
+            try:
+                s.history.append(out)
+                results[b] = out
+            except HistoryFull as exc:
+                results[b] = exc
+    return results  # type: ignore[return-value]
+
+
+def _raised(fn: Callable[..., None], *args: Any) -> Exception:
+    """The `Diverged` that ``fn(*args)`` raises (a check that fails)."""
+    try:
+        fn(*args)
+    except Diverged as exc:
+        return exc
+    raise AssertionError("a failing check did not raise")
+
+
+def _chunk_alone(s: Simulation, n: int, G: np.ndarray, left: np.ndarray | None,
+                 varying: np.ndarray, t_steps: np.ndarray, first: int
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One session's compiled call: its final state, and the states and the MVs and outputs
+    at the recorded steps ``first, first + every, ...``. Raises `Diverged` (with the good
+    steps' rows) when it blows up."""
+    prog = s._program()
+    lay = prog.layout
+    every = s._settings.record_every
+    z0, t_start = s._z(), s.t
+    p, bias = s._params(), s._bias_vector()
+    L = left.T if left is not None else None
+    if lay.delayed:
+        # The dead-time history needs the MV of every step.
+        z_all, rec = prog.run(z0, t_start, G.T, p, bias, L)
+        s._require_healthy(n, z_all, rec, t_start)
+        s._delay.push(t_steps, rec[: lay.nu], keep=s.dead_time())
+        sel = np.arange(first, n, every)
+        z_sel = np.hstack([z0[:, None], z_all[:, :-1]])[:, sel]
+        return z_all[:, -1], z_sel, rec[:, sel]
+    z_end, z_sel, rec_sel, healthy = prog.run_recorded(z0, t_start, G.T, p, bias, first, every,
+                                                       L, varying)
+    if not healthy:  # CasADi's check failed: rerun in full to say where and why
+        z_all, rec = prog.run(z0, t_start, G.T, p, bias, L)
+        s._require_healthy(n, z_all, rec, t_start, flagged=True)
+    return z_end, z_sel, rec_sel
+
+
+def _rows(sims: list[Simulation], w: Wiring, t: np.ndarray, z: np.ndarray, rec: np.ndarray,
+          S0: np.ndarray) -> np.ndarray:
+    """Recorded rows of each of ``sims`` (B, k, columns): every source stacked once, then the
+    columns picked by one index. ``rec`` holds the MVs, the outputs and the derived outputs,
+    as the compiled step returns them; ``S0`` the first-stage inputs (B, k, W)."""
+    plant, ctrl = sims[0].plant, sims[0].controller
+    ncv, nu, nd = len(w.cv_idx), len(plant.inputs), len(plant.disturbances)
+    r = S0[:, :, :ncv].transpose(0, 2, 1)
+    d = S0[:, :, ncv + nu : ncv + nu + nd].transpose(0, 2, 1)
+    e = r - rec[:, nu:][:, list(w.cv_idx)]
+    manual = np.array([s.mode != "auto" for s in sims])
+    if manual.any():  # no loop in Manual: r and e are not recorded
+        r = np.where(manual[:, None, None], np.nan, r)
+        e = np.where(manual[:, None, None], np.nan, e)
+    # A sampled controller's own record, held since its last sample (NaN in Manual).
+    n = len(ctrl.recorded) if ctrl.sampled else 0
+    held = np.stack([s._recorded if s._sampled_auto() and s._recorded.size == n
+                     else np.full(n, np.nan) for s in sims])
+    stacked = np.concatenate([t[:, None, :], z[:, : len(plant.states)], rec[:, :nu],
+                              rec[:, nu:], d, r, e,
+                              np.repeat(held[:, :, None], t.shape[1], axis=2)], axis=1)
+    return stacked[:, w.row_index, :].transpose(0, 2, 1)

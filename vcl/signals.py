@@ -91,6 +91,15 @@ class Signal:
                 return o + a * shape
             return np.where(on, o + a * shape, o)
 
+    def held(self, since: float) -> float | None:
+        """The value from ``since`` on when it no longer changes (a constant, a step already
+        taken), the number `__call__` gives at every such instant; else None."""
+        if self.kind == "constant":
+            return self.offset
+        if self.kind == "step" and since - self.start >= 0.0:
+            return self.offset + self.amplitude
+        return None
+
     @property
     def continuous(self) -> bool:
         """Whether the signal never jumps (so `left` is the signal itself)."""
