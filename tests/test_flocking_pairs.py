@@ -165,3 +165,30 @@ def test_the_lists_hold_exactly_the_pairs_whose_straight_paths_come_within_reach
                 elif d > cut * 1.001 and chunk.level:
                     assert j not in got, (i, j)
     assert len(levels - {0}) >= 2
+
+
+def test_a_settled_formation_keeps_every_robot_within_its_margin():
+    """30 robots in the default V (filled in), settled: over 1 s every chunk has lists, and every
+    recorded pose stays within its robot's margin of the straight path the lists were made for
+    (so no RK stage falls back on every pair there)."""
+    n = 30
+    sim = Simulation(REG.plant("swarm")({"N": n}), REG.controller("flocking")())
+    sim.set_mode("auto")
+    sim.advance(5000)
+    prog = sim.wiring().program
+    k = n * pairs.capacities(n)[-1]
+    for _ in range(20):
+        t0 = sim.t
+        q = prog.chunk(sim._z(), sim._params(), 0.05)
+        assert q[-1] > 0
+        p0, v0 = q[k : k + 2 * n].reshape(2, n).T, q[k + 2 * n : k + 4 * n].reshape(2, n).T
+        m2 = q[k + 4 * n : k + 5 * n]
+        rows = sim.advance(50)
+        cols = sim.history.columns
+        for row in rows:
+            xy = np.column_stack([row[[cols.index(f"x{c}_{i + 1}") for i in range(n)]]
+                                  for c in (1, 2)])
+            off = xy - (p0 + (row[0] - t0) * v0)
+            assert ((off**2).sum(axis=1) <= m2).all()
+        xy = sim.x.reshape(n, 3)[:, :2]
+        assert (((xy - (p0 + 0.05 * v0)) ** 2).sum(axis=1) <= m2).all()

@@ -475,9 +475,9 @@ class Flocking(Controller):
     def chunk_values(self, x, xc, p, seconds):
         """The neighbour lists (`pairs.neighbours`) for a chunk of ``seconds``: each robot on
         the straight path of its present velocity, within a margin of 1 cm plus twice what its
-        present acceleration would take it off that path (``a T^2``, with ``|a| <= |chi'| +
-        |v1 v2|`` from the law at the chunk's start, without set points or obstacles); a robot
-        that strays further makes the step sum every pair until the next chunk."""
+        present acceleration would take it off that path (``a T^2``, ``a`` from the law at the
+        chunk's start, without set points or obstacles); a robot that strays further makes the
+        step sum every pair until the next chunk."""
         n = self.n
         names = [q.name for q in self.parameters]
         r, R = float(p[names.index("r")]), float(p[names.index("R")])
@@ -489,7 +489,14 @@ class Flocking(Controller):
         u = np.asarray(u, dtype=float).reshape(n, 2) + per[:, 2:4]
         dchi = np.asarray(dchi, dtype=float).reshape(n, 2)
         vel = u[:, :1] * np.column_stack([np.cos(poses[:, 2]), np.sin(poses[:, 2])])
-        accel = np.hypot(dchi[:, 0], dchi[:, 1]) + np.abs(u[:, 0] * u[:, 1])
+        # The acceleration's parts along and across the heading, v1' and v1 v2 (v1 = |chi| + b1,
+        # b1' = -b1 / tau_b): half the bound |chi'| + |v1 v2| on a circle, which kept the
+        # lists of 200 robots in the V at 16 instead of 8.
+        chi = per[:, :2]
+        tau_b = float(p[names.index("tau_b")])
+        along = (chi * dchi).sum(axis=1) / np.maximum(np.hypot(chi[:, 0], chi[:, 1]), EPS) \
+            - per[:, 2] / tau_b
+        accel = np.hypot(along, u[:, 0] * u[:, 1])
         margin = 0.01 + accel * seconds**2
         ok = np.isfinite(vel).all(axis=1) & np.isfinite(margin)
         vel[~ok], margin[~ok] = 0.0, 0.0  # the check fails for it: every pair is summed
