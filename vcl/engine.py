@@ -1197,8 +1197,8 @@ def _names(plant: Plant) -> tuple[tuple[str, ...], ...]:
 
 
 # ---------------------------------------------------------------------- chunks, one or many
-def advance_together(sims: Sequence[Simulation], steps: Sequence[int]
-                     ) -> list[np.ndarray | Exception]:
+def advance_together(sims: Sequence[Simulation], steps: Sequence[int],
+                     counts: dict[str, int] | None = None) -> list[np.ndarray | Exception]:
     """Advance each of ``sims`` by its ``steps`` (batched stepping, issue 13).
 
     Simulations whose next steps are one chunk of the same compiled structure
@@ -1207,7 +1207,8 @@ def advance_together(sims: Sequence[Simulation], steps: Sequence[int]
     mode; the others advance one by one (`Simulation.advance`). Either way the numbers are the
     same to the last bit. Returns, per simulation, the rows it recorded or the exception its
     advance raised (`Diverged`, `vcl.history.HistoryFull`, a module's bug), so that one
-    session's failure is its own.
+    session's failure is its own. ``counts``, when given, adds up the simulations advanced
+    ``"together"`` and ``"alone"``.
     """
     results: list[np.ndarray | Exception | None] = [None] * len(sims)
     groups: dict[tuple, list[int]] = {}
@@ -1233,6 +1234,9 @@ def advance_together(sims: Sequence[Simulation], steps: Sequence[int]
             continue
         for i, out in zip(idx, outs, strict=True):
             results[i] = out
+    if counts is not None:
+        counts["alone"] = counts.get("alone", 0) + len(alone)
+        counts["together"] = counts.get("together", 0) + len(sims) - len(alone)
     for i in alone:
         try:
             results[i] = sims[i].advance(steps[i])

@@ -17,6 +17,7 @@ from ..protocol import dumps
 from ..registry import Registry
 from ..settings import Settings
 from ..workers import Workers
+from .batcher import Batcher, Ticks
 from .errors import SessionLimit
 from .keeper import Keeper
 from .lecture import Lecture, fork_simulation, new_code
@@ -45,6 +46,9 @@ class SessionManager:
         self.sessions: dict[str, Session] = {}
         self.workers = Workers(settings.analysis_processes)
         self._expiry: dict[str, asyncio.TimerHandle] = {}
+        #: The pacers' shared tick grid and their batched steps (`vcl.sessions.batcher`).
+        self.ticks = Ticks()
+        self.batcher = Batcher()
         # Logs name sessions by a serial number: the id is a bearer token, and never logged.
         self._serial = itertools.count(1)
         #: The lab of ``/``: the free lab, or the one the ``--lock`` options stand for.

@@ -1,9 +1,10 @@
 """The pacing task of a session: advances its simulation against the wall clock.
 
 One period (50 steps of 1 ms at the defaults) per 50 ms tick at speed 1. Everything runs on the
-server's event loop and `vcl.engine.Simulation.advance` never yields, so an inbound message is
-always handled between two advances: a change applies at the next period boundary without any
-locking.
+server's event loop, and a period's steps are computed in one piece between two messages, so a
+change applies at the next period boundary without any locking. At real time the pacers of a
+process tick together and their periods are computed together (`vcl.sessions.batcher`): a
+message that comes while a pacer's ask waits for its turn applies before those steps.
 
 A sampled controller's samples are the exception: its `step` (an MPC's QP) may take longer than
 any session may hold the loop, so the pacer computes each sample itself (`Sampler`): in a
@@ -29,6 +30,7 @@ from ..history import HistoryFull
 from ..recording import STRUCTURAL, RunFileError
 from ..registry import UnknownModule
 from . import handlers
+from .batcher import mark
 
 if TYPE_CHECKING:
     from .session import Session
@@ -87,14 +89,12 @@ class Pacer:
         loop = asyncio.get_running_loop()
         budget = s.manager.settings.tick_budget
         anchor: tuple[float, int, float] | None = None  # (wall time, step count, speed)
-        next_tick = loop.time()
         while not s.closed:
             st = s.sim.settings  # a replayed run file brings its own simulation
             tick = st.period_steps * st.dt  # one period of simulated time per tick at speed 1
             if not s.running:
                 self.wake.clear()
                 await self.wake.wait()
-                next_tick = loop.time()
                 anchor = None
                 continue
             if s.player is not None:
@@ -118,7 +118,12 @@ class Pacer:
                 n = int(min(max(owed, 0.0), cap))
                 # Whole record intervals only (the rest is owed to the next tick): chunks then
                 # keep to the few compiled shapes (vcl.engine.chunk_length).
-                rows = await self._advance_steps(n - n % st.record_every, budget)
+                n -= n % st.record_every
+                if 0 < s.speed <= 1 and s.player is None and not (
+                        s.sim.controller.sampled and s.sim.mode == "auto"):
+                    rows = await self._advance_together(n)
+                else:
+                    rows = await self._advance_steps(n, budget)
             if rows is not None:
                 try:
                     s.send_frame(rows)
@@ -130,11 +135,22 @@ class Pacer:
                 message, reason = self.halt
                 self.halt = None
                 s.stop(message, reason)
-            next_tick += tick
-            now = loop.time()
-            if now - next_tick > tick:
-                next_tick = now  # the cadence slips; the simulated time does not
-            await asyncio.sleep(max(0.0, next_tick - now))
+            # The next instant of the process's tick grid: every pacer of this tick length
+            # wakes then, so that their steps are served together (`vcl.sessions.batcher`).
+            # A tick that ran late skips to the next one; the simulated time does not slip.
+            await s.manager.ticks.wait((math.floor(loop.time() / tick) + 1) * tick)
+
+    async def _advance_together(self, n: int) -> np.ndarray:
+        """``n`` steps computed with the other sessions of this turn (`vcl.sessions.batcher`),
+        at most `CATCH_UP` periods. Rows of a run that changed after they were computed (a
+        Clear, a new plant, a re-pairing) are not sent: they are in that run's history."""
+        s = self.session
+        done = await s.manager.batcher.advance(s, n) if n > 0 else None
+        if done is None:
+            return self._empty()
+        if done.failure is not None:
+            self._halt_for(done.failure)
+        return done.rows if done.mark == mark(s) else self._empty()
 
     async def _advance_steps(self, n: int, budget: float) -> np.ndarray | None:
         """Advance ``n`` steps in periods, stopping early when the CPU budget is spent."""
@@ -210,6 +226,16 @@ class Pacer:
         s = self.session
         return np.empty((0, len(s.sim.history.columns)))
 
+    def _halt_for(self, exc: Exception) -> None:
+        """Stop the run after this tick, saying why ``exc`` stopped it."""
+        if isinstance(exc, Diverged):
+            self.halt = (str(exc), "diverged")
+        elif isinstance(exc, HistoryFull):
+            self.halt = (str(exc), "history_full")
+        else:  # a module bug stops this run only, never the server
+            log.error("session %s: advance failed", self.session.tag, exc_info=exc)
+            self.halt = (f"the simulation failed: {exc}", "error")
+
     async def _advance(self, n: int) -> np.ndarray:
         """Rows of ``n`` steps; on a failure, the rows before it, and `_halt` says why."""
         s = self.session
@@ -228,17 +254,12 @@ class Pacer:
                 # continuous controller while the sample computed).
                 parts.append(s.sim.advance(end - s.sim.k, until_sample=True))
             return np.concatenate(parts) if parts else self._empty()
-        except Diverged as exc:
-            # The good steps before the blow-up are in the history: they go out in this tick's
-            # frame, in order, and the run stops after it (see _run).
-            self.halt = (str(exc), "diverged")
-            return np.concatenate([*parts, exc.rows]) if parts or exc.rows.size else \
-                self._empty()
-        except HistoryFull as exc:
-            self.halt = (str(exc), "history_full")
-        except Exception as exc:  # a module bug stops this run only, never the server
-            log.exception("session %s: advance failed", s.tag)
-            self.halt = (f"the simulation failed: {exc}", "error")
+        except Exception as exc:
+            # The good steps before a blow-up are in the history: they go out in this tick's
+            # frame, in order, and the run stops after it (see run).
+            self._halt_for(exc)
+            if isinstance(exc, Diverged) and exc.rows.size:
+                parts.append(exc.rows)
         return np.concatenate(parts) if parts else self._empty()
 
     async def _sample(self) -> None:

@@ -31,8 +31,10 @@ def catalog(catalog: CatalogDep) -> dict[str, Any]:
 
 @router.get("/health")
 def health(manager: ManagerDep) -> dict[str, Any]:
-    """Whether this worker serves (HAProxy's health check), and its number of sessions."""
-    return {"status": "ok", "sessions": len(manager.sessions)}
+    """Whether this worker serves (HAProxy's health check), its number of sessions, and the
+    periods its sessions advanced at real time together (batched) and alone."""
+    return {"status": "ok", "sessions": len(manager.sessions),
+            "periods": dict(manager.batcher.counts)}
 
 
 #: The largest run file the page may upload for replay (one of the most changes a run file
