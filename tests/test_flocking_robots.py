@@ -99,3 +99,31 @@ def test_the_default_v_is_table_5_1_arms_up_to_9_robots_then_filled_in():
             and f"at {2 * arms_100:.0f} m/s" in text)
     assert f"100 robots is {far[100]:.0f} m away ({2 * far[100]:.0f} m/s)" in text
     assert f"of 200 robots {far[200]:.0f} m" in text
+
+
+def test_the_neighbours_within_reach_that_architecture_md_states():
+    """Within the smooth switch's reach at Table 5-1's r and R (1.04 m): up to 8 others of a
+    robot in the default V of 100 robots, 12 in a grid at 0.5 m; the lists' 45 N numbers
+    (docs/architecture.md, docs/figures.md)."""
+    from pathlib import Path
+
+    from controllers.flocking import default_offsets, pairs
+
+    reach = pairs.reach(2, 0.3, 0.5)
+    most = {}
+    for name, shape in (("V", 0), ("grid", 2)):
+        o = default_offsets(100, shape, 0.5)
+        d = np.linalg.norm(o[:, None] - o[None], axis=-1)
+        most[name] = int(((d < reach).sum(axis=1) - 1).max())
+    assert most == {"V": 8, "grid": 12}
+    docs = Path(__file__).resolve().parents[1] / "docs"
+    text = " ".join((docs / "architecture.md").read_text(encoding="utf-8").split())
+    assert (f"up to {most['V']} a robot in the default V filled in, {most['grid']} in a grid "
+            "at 0.5 m") in text
+    per = (pairs.chunk_size(200) - 3) // 200
+    assert pairs.chunk_size(100) == per * 100 + 3 and f"the lists, {per} N numbers" in text
+    figures = " ".join((docs / "figures.md").read_text(encoding="utf-8").split())
+    assert f"has up to {most['V']} others within the smooth switch's reach" in figures
+    assert f"a grid at 0.5 m has {most['grid']} within it" in figures
+    assert f"(the neighbour lists: {per} N numbers)" in figures
+    assert f"{reach:.2f} m at Table 5-1's r and R" in figures
