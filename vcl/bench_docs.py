@@ -172,6 +172,15 @@ def _engine(d: dict[str, Any]) -> str:
          (same if e["mapped_identical"] else "DIFFERENT numbers")
          + f"; {100 * (1 - e['mapped_us'] / e['per_session_us']):.0f} % less"),
     ]
+    if e.get("together_us"):  # runs kept before batched stepping lack these
+        rows += [
+            (f"{n} sessions, a whole period each by itself", f"{e['alone_us']:.0f} µs a session",
+             ""),
+            (f"{n} sessions, a whole period together (`advance_together`)",
+             f"{e['together_us']:.0f} µs a session",
+             (same if e["together_identical"] else "DIFFERENT numbers")
+             + f"; {e['alone_us'] / e['together_us']:.1f} x less"),
+        ]
     what = (f"`vcl bench --engine` (DC motor + PID in Auto, sine set point; CPU time, medians "
             f"of {e['repeats']}, compared figures timed in turn)")
     return _stamp(d, what) + "\n\n" + _table(("figure", "CPU", "note"), rows)

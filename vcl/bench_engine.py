@@ -8,7 +8,10 @@ On DC motor + PID in Auto following a sine set point, a period of 50 steps of 1 
   buffer, `vcl.compile.Evaluation`) and through CasADi's DM conversion, which the buffer
   replaced; the two must give the same numbers to the last bit;
 * the same function for a class of sessions: one buffered call per session against one call
-  of CasADi's ``map`` over all of them, per session (batched stepping's premise).
+  of CasADi's ``map`` over all of them, per session (batched stepping's premise);
+* a whole period of that class, each session advanced by itself against all of them together
+  (`vcl.engine.advance_together`, what the server does at real time), per session; the two
+  must record the same numbers to the last bit.
 
 Each figure is CPU time of this process (the period's also wall clock), the median of several
 repeats, the figures compared timed in turn within each repeat: a ratio holds on a loaded
@@ -27,6 +30,7 @@ import casadi as ca
 import numpy as np
 
 from .compile import Evaluation
+from .engine import Simulation, advance_together
 from .signals import Signal
 
 __all__ = ["EngineFigures", "engine_bench", "format_engine"]
@@ -47,6 +51,9 @@ class EngineFigures:
     per_session_us: float  # one buffered call per session, per session
     mapped_us: float  # one mapped call over every session, per session
     mapped_identical: bool  # the mapped call's results are the calls' one by one, to the bit
+    alone_us: float = 0.0  # a whole period of each session by itself, per session
+    together_us: float = 0.0  # the same period of all of them together, per session
+    together_identical: bool = False  # both recorded the same numbers, to the bit
 
     @property
     def casadi_share(self) -> float:
@@ -126,10 +133,36 @@ def engine_bench(repeats: int = 7, calls: int = 500, sessions: int = 100,
     rounds = max(1, 4 * calls // sessions)
     each, together = (us / sessions for us in _medians_us(
         [lambda: [ev([c]) for c in columns], lambda: mapped(flat)], rounds, repeats))
+
+    progress(f"{sessions} sessions, a whole period each by itself or all together ...")
+    alone, batch = _class(sessions), _class(sessions)
+    identical_class = all(np.array_equal(a, b) for a, b in zip(
+        [s.advance(steps) for s in alone], advance_together(batch, [steps] * sessions),
+        strict=True))
+    alone_us, together_us = (us / sessions for us in _medians_us(
+        [lambda: [s.advance(steps) for s in alone],
+         lambda: advance_together(batch, [steps] * sessions)], max(1, calls // sessions),
+        repeats))
     return EngineFigures(steps=steps, repeats=repeats, sessions=sessions, period_us=period,
                          period_cpu_us=period_cpu, buffer_us=buffer_us, dm_us=dm_us,
                          identical=identical, per_session_us=each, mapped_us=together,
-                         mapped_identical=mapped_identical)
+                         mapped_identical=mapped_identical, alone_us=alone_us,
+                         together_us=together_us, together_identical=identical_class)
+
+
+def _class(sessions: int) -> list[Simulation]:
+    """DC motor + PID sessions following sine set points of their own, warmed (as the server
+    warms a structure in a worker) and run past their first periods."""
+    from .bench import bench_simulation
+
+    sims = []
+    for i in range(sessions):
+        sim = bench_simulation()
+        sim.set_signal("setpoint:omega", Signal("sine", amplitude=1.0, period=5.0 + 0.01 * i))
+        sim.prepare()
+        sim.advance(20 * sim.settings.period_steps)
+        sims.append(sim)
+    return sims
 
 
 def format_engine(f: EngineFigures) -> str:
@@ -145,4 +178,7 @@ def format_engine(f: EngineFigures) -> str:
         f"  {f.sessions} sessions, a call each:       {f.per_session_us:8.1f} us a session",
         f"  {f.sessions} sessions, one mapped call:   {f.mapped_us:8.1f} us a session "
         f"({'bit-identical' if f.mapped_identical else 'DIFFERENT results'})",
+        f"  {f.sessions} sessions, a period each alone:  {f.alone_us:8.1f} us a session",
+        f"  {f.sessions} sessions, a period together:   {f.together_us:8.1f} us a session "
+        f"({'bit-identical' if f.together_identical else 'DIFFERENT results'})",
     ])

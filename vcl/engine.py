@@ -1270,15 +1270,16 @@ def _chunks(sims: list[Simulation], n: int) -> list[np.ndarray | Exception]:
         s._stage_inputs(grid_t[b], holds[b], out=G[b])
     # One pass for both: a NaN or an infinity in a column shows in its min or its max.
     lo, hi = G.min(axis=1), G.max(axis=1)
-    for b in np.flatnonzero(~(np.isfinite(lo).all(axis=1) & np.isfinite(hi).all(axis=1))):
-        results[b] = _raised(sims[b]._bad_signal, G[b], grid_t[b])
+    if not (np.isfinite(lo).all() and np.isfinite(hi).all()):  # whose, only when it fails
+        for b in np.flatnonzero(~(np.isfinite(lo).all(axis=1) & np.isfinite(hi).all(axis=1))):
+            results[b] = _raised(sims[b]._bad_signal, G[b], grid_t[b])
     varying = lo != hi
     # Where a signal varies it may jump at a step's end: the last RK stage of that step
     # takes the value just before the jump (the next step's first, the value after).
     lefts: list[np.ndarray | None] = [None] * B
     for b, s in enumerate(sims):
-        if results[b] is None and varying[b].any() and not all(
-                sig.continuous for sig in s.signals.values()):
+        if results[b] is None and not all(sig.continuous for sig in s.signals.values()) \
+                and varying[b].any():
             ends = grid_t[b, m::m]
             left = s._stage_inputs(ends, holds[b], left=True)
             if np.isfinite(left).all():
@@ -1309,10 +1310,11 @@ def _chunks(sims: list[Simulation], n: int) -> list[np.ndarray | Exception]:
             results[b] = exc
     ok = [b for b in live if b in parts]
     if ok:
-        z_end = np.stack([parts[b][0] for b in ok])
-        rows = _rows([sims[b] for b in ok], w, t_steps[ok][:, sel],
-                     np.stack([parts[b][1] for b in ok]), np.stack([parts[b][2] for b in ok]),
-                     G[ok][:, m * sel, :])
+        every_one = len(ok) == B  # the usual case: no copies of the batch's arrays
+        z_end = _stacked([parts[b][0] for b in ok])
+        rows = _rows([sims[b] for b in ok], w, (t_steps if every_one else t_steps[ok])[:, sel],
+                     _stacked([parts[b][1] for b in ok]), _stacked([parts[b][2] for b in ok]),
+                     (G if every_one else G[ok])[:, m * sel, :])
         for j, b in enumerate(ok):
             s, out = sims[b], np.ascontiguousarray(rows[j])
             s.x = z_end[j, : lay.nx].copy()
@@ -1324,6 +1326,11 @@ def _chunks(sims: list[Simulation], n: int) -> list[np.ndarray | Exception]:
             except HistoryFull as exc:
                 results[b] = exc
     return results  # type: ignore[return-value]
+
+
+def _stacked(arrays: list[np.ndarray]) -> np.ndarray:
+    """``np.stack(arrays)``; a view of a batch of one (a session's own chunk, every period)."""
+    return arrays[0][None] if len(arrays) == 1 else np.stack(arrays)
 
 
 def _raised(fn: Callable[..., None], *args: Any) -> Exception:
@@ -1373,15 +1380,15 @@ def _rows(sims: list[Simulation], w: Wiring, t: np.ndarray, z: np.ndarray, rec: 
     r = S0[:, :, :ncv].transpose(0, 2, 1)
     d = S0[:, :, ncv + nu : ncv + nu + nd].transpose(0, 2, 1)
     e = r - rec[:, nu:][:, list(w.cv_idx)]
-    manual = np.array([s.mode != "auto" for s in sims])
-    if manual.any():  # no loop in Manual: r and e are not recorded
-        r = np.where(manual[:, None, None], np.nan, r)
-        e = np.where(manual[:, None, None], np.nan, e)
+    if any(s.mode != "auto" for s in sims):  # no loop in Manual: r and e are not recorded
+        manual = np.array([s.mode != "auto" for s in sims])[:, None, None]
+        r, e = np.where(manual, np.nan, r), np.where(manual, np.nan, e)
+    sources = [t[:, None, :], z[:, : len(plant.states)], rec, d, r, e]
     # A sampled controller's own record, held since its last sample (NaN in Manual).
     n = len(ctrl.recorded) if ctrl.sampled else 0
-    held = np.stack([s._recorded if s._sampled_auto() and s._recorded.size == n
-                     else np.full(n, np.nan) for s in sims])
-    stacked = np.concatenate([t[:, None, :], z[:, : len(plant.states)], rec[:, :nu],
-                              rec[:, nu:], d, r, e,
-                              np.repeat(held[:, :, None], t.shape[1], axis=2)], axis=1)
+    if n:
+        held = _stacked([s._recorded if s._sampled_auto() and s._recorded.size == n
+                         else np.full(n, np.nan) for s in sims])
+        sources.append(np.repeat(held[:, :, None], t.shape[1], axis=2))
+    stacked = np.concatenate(sources, axis=1)
     return stacked[:, w.row_index, :].transpose(0, 2, 1)
