@@ -56,12 +56,15 @@ def test_a_changed_run_is_found_and_rewritten(tmp_path):
 def test_what_architecture_md_says_of_the_engine_holds_in_its_kept_run():
     """docs/architecture.md argues from the engine's figures without repeating them: the DM
     conversion the buffer replaced cost more than the arithmetic it wrapped, a mapped call over
-    the sessions saves a small part of their calls, and the compiled function is a small part
-    of a period. Each claim against the run figures.md quotes."""
+    the sessions saves a small part of their calls, the compiled function is a small part of a
+    period, and what batched stepping saves is the Python around the call. Each claim against
+    the run figures.md quotes."""
     e = json.loads((FIGURES / "engine.json").read_text())["engine"]
-    assert e["identical"] and e["mapped_identical"]
+    assert e["identical"] and e["mapped_identical"] and e["together_identical"]
     assert e["dm_us"] - e["buffer_us"] > e["buffer_us"]
     assert 0 < 1 - e["mapped_us"] / e["per_session_us"] < 0.2
     assert e["casadi_share"] < 0.5
+    # Batching the whole period saves much more than the mapped call alone does.
+    assert e["alone_us"] / e["together_us"] > 1.5
     text = (DOCS / "architecture.md").read_text(encoding="utf-8")
     assert "vcl bench --engine" in text and "figures.md#one-period-in-the-engine" in text
