@@ -89,13 +89,14 @@ class Pacer:
         loop = asyncio.get_running_loop()
         budget = s.manager.settings.tick_budget
         anchor: tuple[float, int, float] | None = None  # (wall time, step count, speed)
+        due: int | None = None  # the next tick, counted on the process's grid
         while not s.closed:
             st = s.sim.settings  # a replayed run file brings its own simulation
             tick = st.period_steps * st.dt  # one period of simulated time per tick at speed 1
             if not s.running:
                 self.wake.clear()
                 await self.wake.wait()
-                anchor = None
+                anchor = due = None
                 continue
             if s.player is not None:
                 await self._replay_due()
@@ -137,8 +138,16 @@ class Pacer:
                 s.stop(message, reason)
             # The next instant of the process's tick grid: every pacer of this tick length
             # wakes then, so that their steps are served together (`vcl.sessions.batcher`).
-            # A tick that ran late skips to the next one; the simulated time does not slip.
-            await s.manager.ticks.wait((math.floor(loop.time() / tick) + 1) * tick)
+            # A tick that ran late is made up at once (an instant already past wakes its
+            # pacers in the next turn, still together); one more than a tick late skips to the
+            # grid's next instant: the cadence slips, the simulated time does not.
+            # Instants are counted in whole ticks, never summed, so that every pacer names
+            # the same instant by the same number.
+            now = loop.time()
+            due = due + 1 if due is not None else None
+            if due is None or abs(due * tick - now) > tick:  # (or the tick's length changed)
+                due = math.floor(now / tick) + 1
+            await s.manager.ticks.wait(due * tick)
 
     async def _advance_together(self, n: int) -> np.ndarray:
         """``n`` steps computed with the other sessions of this turn (`vcl.sessions.batcher`),
