@@ -89,7 +89,8 @@ class Batcher:
 
     def advance(self, session: Session, n: int) -> asyncio.Future[Done | None]:
         """``n`` steps of ``session``, in periods, computed in one piece (no message comes
-        between them); None when the session stopped or closed before its turn."""
+        between them); None when, before its turn, the session stopped, closed or changed so
+        that it steps alone (`vcl.sessions.pacer.Pacer.batchable`)."""
         loop = asyncio.get_running_loop()
         fut: asyncio.Future[Done | None] = loop.create_future()
         self._asks.append((session, n, fut))
@@ -108,8 +109,9 @@ class Batcher:
         for s, n, fut in asks:
             if fut.done():
                 continue  # its pacer was cancelled (the session closed)
-            if s.closed or not s.running or s.pacer.halt is not None:
-                fut.set_result(None)
+            if s.closed or not s.running or s.pacer.halt is not None \
+                    or not s.pacer.batchable():
+                fut.set_result(None)  # the next tick steps it as it is now
             else:
                 live.append((s, n, fut))
         left = [n for _, n, _ in live]

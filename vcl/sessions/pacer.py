@@ -120,8 +120,7 @@ class Pacer:
                 # Whole record intervals only (the rest is owed to the next tick): chunks then
                 # keep to the few compiled shapes (vcl.engine.chunk_length).
                 n -= n % st.record_every
-                if 0 < s.speed <= 1 and s.player is None and not (
-                        s.sim.controller.sampled and s.sim.mode == "auto"):
+                if self.batchable():
                     rows = await self._advance_together(n)
                 else:
                     rows = await self._advance_steps(n, budget)
@@ -148,6 +147,15 @@ class Pacer:
             if due is None or abs(due * tick - now) > tick:  # (or the tick's length changed)
                 due = math.floor(now / tick) + 1
             await s.manager.ticks.wait(due * tick)
+
+    def batchable(self) -> bool:
+        """Whether this tick's steps may be computed with other sessions': at real time or
+        slower, no replay (its changes cut the steps), no sampled controller in Auto (its
+        samples compute in a worker). Asked when the pacer asks and again when the batch is
+        served: a change made in between may take the session out."""
+        s = self.session
+        return 0 < s.speed <= 1 and s.player is None and not (
+            s.sim.controller.sampled and s.sim.mode == "auto")
 
     async def _advance_together(self, n: int) -> np.ndarray:
         """``n`` steps computed with the other sessions of this turn (`vcl.sessions.batcher`),
