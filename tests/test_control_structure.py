@@ -188,6 +188,9 @@ def test_compiled_shapes_stay_few_whatever_the_chunk_lengths():
     sim = Simulation(MOTOR(), PID())
     sim.set_mode("auto")
     sim.set_signal("setpoint:omega", Signal(kind="sine", amplitude=0.5, period=2.0))
+    # The program is shared with every other test on this structure (the compile cache):
+    # count only the variants this run needs.
+    sim.wiring().program._packed.clear()
     for _ in range(400):
         sim.advance(int(rng.integers(1, 120)))
     st = sim.settings
