@@ -9,6 +9,7 @@ import casadi as ca
 import numpy as np
 
 from vcl import Parameter, Plant, Variable, read_asset, register_plant
+from vcl.columns import column, interleave, split
 
 DOC = r"""
 ## Robot swarm
@@ -121,17 +122,6 @@ def _clip(v, limit):
     return ca.fmin(ca.fmax(v, -limit), limit)
 
 
-def _column(v):
-    """``v`` (a CasADi column or a sequence of scalars) as one column."""
-    return ca.vertcat(*v) if isinstance(v, list | tuple) else v
-
-
-def _split(v, k: int) -> list:
-    """The ``k`` interleaved parts of a column ``[a_1, b_1, ..., a_2, b_2, ...]``."""
-    m = v.numel() // k
-    return [v[ca.Slice(j, k * m, k)] for j in range(k)]
-
-
 #: The parameters `motion` takes, in order.
 MOTION = ("fault_start", "fault_for", "fault_kind", "same", "limits", "v_max", "w_max",
           "fault_robot", "fault_v", "fault_w", "carry_rate", "fx", "fy")
@@ -149,8 +139,8 @@ def motion(n: int) -> ca.Function:
     t, x, u = ca.MX.sym("t"), ca.MX.sym("x", 3 * n), ca.MX.sym("u", 2 * n)
     s = ca.MX.sym("s", len(MOTION))
     q = dict(zip(MOTION, ca.vertsplit(s), strict=True))
-    x1, x2, x3 = _split(x, 3)
-    v, w = _split(u, 2)
+    x1, x2, x3 = split(x, 3)
+    v, w = split(u, 2)
     same = q["same"] > 0.5
     # Robot 1 keeps its own inputs; with "all as robot 1" every other robot takes them.
     v = ca.if_else(same, ca.repmat(v[0], n, 1), v)
@@ -167,7 +157,7 @@ def motion(n: int) -> ca.Function:
     k = q["carry_rate"]
     dx1 = ca.if_else(carried, k * (q["fx"] - x1), v * ca.cos(x3))
     dx2 = ca.if_else(carried, k * (q["fy"] - x2), v * ca.sin(x3))
-    dx = ca.vec(ca.transpose(ca.horzcat(dx1, dx2, w)))
+    dx = interleave(dx1, dx2, w)
     return ca.Function(f"motion{n}", [t, x, u, s], [dx], {"never_inline": True})
 
 
@@ -182,8 +172,8 @@ def derived_outputs(n: int) -> ca.Function:
     x, u = ca.MX.sym("x", 3 * n), ca.MX.sym("u", 2 * n)
     d, s = ca.MX.sym("d", 3 * OBSTACLES), ca.MX.sym("s", len(DERIVE))
     q = dict(zip(DERIVE, ca.vertsplit(s), strict=True))
-    x1, x2, _ = _split(x, 3)
-    v, w = _split(u, 2)
+    x1, x2, _ = split(x, 3)
+    v, w = split(u, 2)
     cx, cy = ca.sum1(x1) / n, ca.sum1(x2) / n
     spread = ca.sqrt(ca.sum1((x1 - cx) ** 2 + (x2 - cy) ** 2) / n)
     lim = q["limits"] > 0.5
@@ -325,7 +315,7 @@ class Swarm(Plant):
     def f(self, t, x, u, d, p):
         # One call of a vector function (`motion`) instead of some 30 scalar operations a robot
         # in every RK stage: the same arithmetic, a third of a 200-robot step's time.
-        return motion(self.n)(t, _column(x), _column(u), ca.vertcat(*[p[k] for k in MOTION]))
+        return motion(self.n)(t, column(x), column(u), ca.vertcat(*[p[k] for k in MOTION]))
 
     def h(self, t, x, u, d, p):
         n = self.n
@@ -337,7 +327,7 @@ class Swarm(Plant):
 
     def derive(self, t, x, u, d, p):
         return list(ca.vertsplit(derived_outputs(self.n)(
-            _column(x), _column(u), _column(d), ca.vertcat(*[p[k] for k in DERIVE]))))
+            column(x), column(u), column(d), ca.vertcat(*[p[k] for k in DERIVE]))))
 
     def x0(self) -> np.ndarray:
         p = self.params

@@ -51,6 +51,7 @@ def test_a_class_stepped_together_ends_where_each_session_ends_alone():
     together = [_session(i) for i in range(13)]
     alone = [_session(i) for i in range(13)]
     period = together[0].settings.period_steps
+    counts: dict[str, int] = {}
     for tick in range(40):
         if tick == 17:  # a retuning and a mode change mid-run, the same in both classes
             for sims in (together, alone):
@@ -60,7 +61,7 @@ def test_a_class_stepped_together_ends_where_each_session_ends_alone():
         steps = [period] * len(together)
         if tick % 7 == 3:
             steps[1] = period // 2  # a shorter tick (a session catching up, a late wake-up)
-        results = advance_together(together, steps)
+        results = advance_together(together, steps, counts)
         for sim, n, out in zip(alone, steps, results, strict=True):
             assert isinstance(out, np.ndarray), out
             np.testing.assert_array_equal(out, sim.advance(n))
@@ -69,9 +70,11 @@ def test_a_class_stepped_together_ends_where_each_session_ends_alone():
         np.testing.assert_array_equal(a, b)  # NaN (r and e in Manual) equal NaN
     for a, b in zip(together, alone, strict=True):
         assert a.k == b.k and np.array_equal(a.x, b.x) and np.array_equal(a.xc, b.xc)
-    # It was batched: the Auto sessions' program mapped over 8 sessions (and the Manual ones').
-    mapped = together[0].wiring().program._mapped
-    assert any(size >= 8 for _, size in mapped), mapped
+    # It was batched: every session but session 1 in every tick was computed by a mapped call
+    # (session 1, off the record grid after its shorter ticks, steps alone until back on it).
+    assert counts["together"] + counts["alone"] == 40 * 13
+    assert counts["together"] >= 40 * 12, counts
+    assert any(size >= 8 for _, size in together[0].wiring().program._mapped)
 
 
 def test_a_session_that_fails_in_a_batch_fails_alone_and_the_others_go_on():

@@ -68,3 +68,16 @@ def test_what_architecture_md_says_of_the_engine_holds_in_its_kept_run():
     assert e["alone_us"] / e["together_us"] > 1.5
     text = (DOCS / "architecture.md").read_text(encoding="utf-8")
     assert "vcl bench --engine" in text and "figures.md#one-period-in-the-engine" in text
+
+
+def test_what_figures_md_says_of_two_workers_holds_in_its_kept_runs():
+    """Two workers keep fewer sessions than one process here, at about twice the CPU per
+    session-second, and none of their runs reached 400 sessions at 20 frames a second."""
+    one = json.loads((FIGURES / "capacity-1.json").read_text())
+    two = json.loads((FIGURES / "capacity-2.json").read_text())
+    assert two["sessions_at_realtime"] < one["sessions_at_realtime"]
+    ratio = two["server_cpu_ms_per_session_second"] / one["server_cpu_ms_per_session_second"]
+    assert 1.5 < ratio < 2.5, ratio
+    assert not any(p["clients"] >= 400 and p["ok"] and p["fps"] >= 20 for p in two["ladder"])
+    text = (DOCS / "figures.md").read_text(encoding="utf-8")
+    assert "Two workers keep fewer sessions than one process" in text

@@ -74,9 +74,9 @@ PACKED_MAX = 32
 EXPAND_MAX = 5000
 
 #: Sessions per mapped call (`StepProgram.run_recorded_many`). A batch is cut into powers of two
-#: up to this, so a structure holds at most 7 mapped functions per chunk shape (each a small
-#: wrapper of the packed function it maps), and no single call holds the event loop for more
-#: than about 64 sessions' arithmetic.
+#: up to this, so each pinned variant has at most 6 mapped functions (2 to 64 sessions; each a
+#: small wrapper of the packed function it maps), and no single call holds the event loop for
+#: more than about 64 sessions' arithmetic.
 MAP_MAX = 64
 
 
@@ -310,7 +310,8 @@ class StepProgram:
 
     def _mapped_fn(self, key: tuple, size: int) -> Evaluation:
         """The pinned variant ``key`` over ``size`` sessions (itself for one): a Map node
-        around the packed function, built in well under a millisecond."""
+        around the packed function, built in under a millisecond (0.1-0.9 ms for 2-64
+        sessions of DC motor + PID), so on the loop."""
         with self._lock:
             fn = self._pinned[key] if size == 1 else self._mapped.get((key, size))
         if fn is None:

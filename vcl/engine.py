@@ -1208,9 +1208,10 @@ def advance_together(sims: Sequence[Simulation], steps: Sequence[int],
     same to the last bit. Returns, per simulation, the rows it recorded or the exception its
     advance raised (`Diverged`, `vcl.history.HistoryFull`, a module's bug), so that one
     session's failure is its own. ``counts``, when given, adds up the simulations advanced
-    ``"together"`` and ``"alone"``.
+    ``"together"`` (their steps computed by a mapped call) and ``"alone"``.
     """
     results: list[np.ndarray | Exception | None] = [None] * len(sims)
+    mapped: dict[str, int] = {"together": 0}
     groups: dict[tuple, list[int]] = {}
     alone: list[int] = []
     for i, (sim, n) in enumerate(zip(sims, steps, strict=True)):
@@ -1228,15 +1229,15 @@ def advance_together(sims: Sequence[Simulation], steps: Sequence[int],
             alone += idx
             continue
         try:
-            outs = _chunks([sims[i] for i in idx], steps[idx[0]])
+            outs = _chunks([sims[i] for i in idx], steps[idx[0]], mapped)
         except Exception:  # noqa: BLE001 - a bug of the batch: find whose, one by one
             alone += idx
             continue
         for i, out in zip(idx, outs, strict=True):
             results[i] = out
     if counts is not None:
-        counts["alone"] = counts.get("alone", 0) + len(alone)
-        counts["together"] = counts.get("together", 0) + len(sims) - len(alone)
+        counts["together"] = counts.get("together", 0) + mapped["together"]
+        counts["alone"] = counts.get("alone", 0) + len(sims) - mapped["together"]
     for i in alone:
         try:
             results[i] = sims[i].advance(steps[i])
@@ -1245,7 +1246,8 @@ def advance_together(sims: Sequence[Simulation], steps: Sequence[int],
     return results  # type: ignore[return-value]
 
 
-def _chunks(sims: list[Simulation], n: int) -> list[np.ndarray | Exception]:
+def _chunks(sims: list[Simulation], n: int, counts: dict[str, int] | None = None
+            ) -> list[np.ndarray | Exception]:
     """``n`` steps of each of ``sims``: one simulation's chunk (`Simulation.advance` cuts them),
     or several that share a `_batch_key`. The same code serves both, so that there is one way
     to step: stage inputs per session, their checks for all at once, one compiled call (mapped
@@ -1253,6 +1255,7 @@ def _chunks(sims: list[Simulation], n: int) -> list[np.ndarray | Exception]:
 
     Returns per simulation its rows, or the `Diverged` or `HistoryFull` that stopped it (its
     state and history then those before the chunk, but for the good steps `Diverged` keeps).
+    ``counts["together"]`` adds up those whose steps the mapped call computed.
     """
     B = len(sims)
     w = sims[0].wiring()
@@ -1303,6 +1306,8 @@ def _chunks(sims: list[Simulation], n: int) -> list[np.ndarray | Exception]:
     for j, b in enumerate(live):
         if batch is not None and batch[3][j]:
             parts[b] = (batch[0][j], batch[1][j], batch[2][j])
+            if counts is not None:
+                counts["together"] += 1
             continue
         try:  # alone, or unhealthy in the batch: the session's own call says where and why
             parts[b] = _chunk_alone(sims[b], n, G[b], lefts[b], varying[b], t_steps[b], first)

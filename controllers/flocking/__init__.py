@@ -17,6 +17,7 @@ from vcl import (
     Signals,
     register_controller,
 )
+from vcl.columns import column
 from vcl.model import ParameterError
 
 from . import pairs, robots
@@ -449,10 +450,9 @@ class Flocking(Controller):
             q = sig.chunk if sig.chunk is not None else ca.DM.zeros(pairs.chunk_size(n))
             on = ca.if_else(p["obstacles"] > 0.5, 1, 0)
             obs = ca.vertcat(*[sig.d[j[m]] for m in range(3) for j in self._obst], on)
-        x = sig.x if not isinstance(sig.x, list | tuple) else ca.vertcat(*sig.x)
         fn = robots.robots_function(n, avoid, len(self._obst))
-        return fn(x, ca.vertcat(*[xc[k] for k in range(1, self.nx)]), ca.vertcat(*offsets),
-                  ca.vertcat(*scalars), q, obs)
+        return fn(column(sig.x), ca.vertcat(*[xc[k] for k in range(1, self.nx)]),
+                  ca.vertcat(*offsets), ca.vertcat(*scalars), q, obs)
 
     def _traced(self, xc, sig, p):
         """`law` for these symbols, traced once: the engine asks for `output` and `deriv` of

@@ -14,6 +14,8 @@ import functools
 
 import casadi as ca
 
+from vcl.columns import interleave, split
+
 from . import pairs
 
 EPS = 1e-12
@@ -23,17 +25,6 @@ EPS = 1e-12
 #: decay, whether robot 1 is pushed, and the radii r, R.
 SCALARS = ("t", "P1", "P2", "V1", "V2", "A1", "A2", "cos", "sin", "w", "dw", "w2", "k1", "k2",
            "k3", "k4", "kp", "tau_b", "keep", "r", "R")
-
-
-def _split(v, k: int) -> list:
-    """The ``k`` interleaved parts of a column ``[a_1, b_1, ..., a_2, b_2, ...]``."""
-    m = v.numel() // k
-    return [v[ca.Slice(j, k * m, k)] for j in range(k)]
-
-
-def _interleave(*cols):
-    """``[a_1, b_1, ..., a_2, b_2, ...]`` from the columns ``a, b, ...``."""
-    return ca.vec(ca.transpose(ca.horzcat(*cols)))
 
 
 @functools.lru_cache(maxsize=16)
@@ -51,9 +42,9 @@ def robots_function(n: int, avoid: int, nobs: int) -> ca.Function:
     q = ca.MX.sym("q", pairs.chunk_size(n) if avoid else 0)
     obs = ca.MX.sym("obs", 3 * nobs + 1 if avoid else 0)
     g = dict(zip(SCALARS, ca.vertsplit(s), strict=True))
-    x1, x2, x3 = _split(x, 3)
-    c1, c2, b1, b2 = _split(xc, 4)
-    d1, d2 = _split(off, 2)
+    x1, x2, x3 = split(x, 3)
+    c1, c2, b1, b2 = split(xc, 4)
+    d1, d2 = split(off, 2)
     ct, st, w, dw, w2 = g["cos"], g["sin"], g["w"], g["dw"], g["w2"]
     D1 = d1 * ct - d2 * st
     D2 = d2 * ct + d1 * st
@@ -78,8 +69,8 @@ def robots_function(n: int, avoid: int, nobs: int) -> ca.Function:
     v1 = ca.sqrt(n2)
     e = x3 - ca.atan2(c2, c1)
     v2 = (c1 * dc2 - c2 * dc1) / ca.fmax(n2, EPS) - g["kp"] * ca.atan2(ca.sin(e), ca.cos(e))
-    outs = [_interleave(v1 + b1, v2 + b2),
-            _interleave(dc1, dc2, -b1 / g["tau_b"], -b2 / g["tau_b"]),
-            _interleave(v1, v2), _interleave(vr1, vr2), _interleave(dc1, dc2)]
+    outs = [interleave(v1 + b1, v2 + b2),
+            interleave(dc1, dc2, -b1 / g["tau_b"], -b2 / g["tau_b"]),
+            interleave(v1, v2), interleave(vr1, vr2), interleave(dc1, dc2)]
     return ca.Function(f"robots{n}_{avoid}_{nobs}", [x, xc, off, s, q, obs], outs,
                        {"never_inline": True})
