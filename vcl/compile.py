@@ -39,6 +39,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from . import native
 from .controller import Controller, Signals
 from .plant import Plant
 from .solvers import ButcherTable, explicit_rk_step
@@ -78,6 +79,11 @@ EXPAND_MAX = 5000
 #: small wrapper of the packed function it maps), and no single call holds the event loop for
 #: more than about 64 sessions' arithmetic.
 MAP_MAX = 64
+
+#: Sessions in one batch from which a structure's variant is built as native code
+#: (`vcl.native`): a class on one plant. A build costs seconds of a core, so a structure one
+#: student tries is left to CasADi's virtual machine.
+NATIVE_FROM = 8
 
 
 def chunk_shapes(period: int, every: int) -> list[tuple[int, tuple[int, int]]]:
@@ -182,6 +188,8 @@ class StepProgram:
     _mapped: dict[tuple, Evaluation] = field(default_factory=dict)
     #: Keys the background packer is building (each is submitted once).
     _in_flight: set[tuple] = field(default_factory=set)
+    #: Pinned keys whose native build was asked for (each once, whatever its outcome).
+    _native: set[tuple] = field(default_factory=set)
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
     @functools.cached_property
@@ -291,6 +299,8 @@ class StepProgram:
         if left is not None:
             parts.append(left.reshape(B, -1))
         X = np.concatenate(parts, axis=1)  # row b: session b's argument, as `_call` lays it
+        if B >= NATIVE_FROM:
+            self._go_native(key)
         out = []
         done = 0
         while done < B:
@@ -319,6 +329,24 @@ class StepProgram:
             with self._lock:
                 self._mapped[(key, size)] = fn
         return fn
+
+    def _go_native(self, key: tuple) -> None:
+        """Build the pinned variant ``key`` as native code in the background (once), then
+        use it for every session of this structure, alone or mapped; the same bits."""
+        with self._lock:
+            if key in self._native or not native.config().enabled \
+                    or self.step.n_instructions() > EXPAND_MAX:
+                return  # a large step's C takes minutes to build (docs/architecture.md)
+            self._native.add(key)
+        _BACKGROUND.submit(self._build_native, key)
+
+    def _build_native(self, key: tuple) -> None:
+        fn = native.build(self._pinned[key].fn)
+        if fn is not None:
+            with self._lock:
+                self._pinned[key] = Evaluation(fn)
+                for mapped in [k for k in self._mapped if k[0] == key]:
+                    del self._mapped[mapped]
 
     def _call(self, n: int, record: tuple[int, int] | None, z0: np.ndarray, t0: float,
               grid: np.ndarray, p: np.ndarray, bias: np.ndarray,

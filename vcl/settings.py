@@ -101,6 +101,14 @@ class Settings(BaseSettings):
         Seconds a connection may take to send its HTTP request, and then its ``hello``.
     max_header_bytes
         Bound of an HTTP request's line and headers together (larger: 400 and closed).
+    native_code
+        Build the periods of a structure that a class shares (8 sessions or more in one batch)
+        as native code with the machine's C compiler, in the background: some 3x faster than
+        CasADi's virtual machine, and checked to give the same bits (`vcl.native`). Off, or
+        without a compiler, the virtual machine computes everything.
+    cache_dir
+        Where the native libraries are kept, so that a restart or another worker loads them
+        at once.
     default_plant, default_controller
         Module a new session starts with (the first registered when absent).
     locks
@@ -136,6 +144,8 @@ class Settings(BaseSettings):
     allowed_origins: list[str] = Field(default_factory=list)
     hello_timeout: float = Field(5.0, gt=0)
     max_header_bytes: int = Field(16 * 1024, ge=1024)
+    native_code: bool = True
+    cache_dir: Path = Path("~/.cache/vcl")
     default_plant: str = "dc_motor"
     default_controller: str = "pid"
     log_level: str = "info"

@@ -10,7 +10,7 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 
-from .. import __version__
+from .. import __version__, native
 from ..registry import Registry, default_registry
 from ..sessions import SessionManager
 from ..settings import Settings, get_settings
@@ -43,6 +43,7 @@ def create_app(settings: Settings | None = None, registry: Registry | None = Non
     for problem in registry.problems:
         log.warning("module skipped: %s: %s", problem.origin, problem.message)
     manager = SessionManager(registry, settings)
+    native.configure(settings.native_code, settings.cache_dir)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
