@@ -24,7 +24,7 @@ from .controller import Controller, ControlStructure, Signals
 from .history import History, HistoryFull
 from .model import ParameterError, validate_params
 from .plant import Plant
-from .signals import Signal
+from .signals import Signal, evaluate
 from .solvers import RK4, SOLVERS, ButcherTable
 
 __all__ = [
@@ -466,40 +466,14 @@ class Simulation:
         left: bool = False, out: np.ndarray | None = None,
     ) -> np.ndarray:
         """Stage inputs of the compiled step at ``times`` (..., ) -> (..., width), into ``out``
-        when given.
+        when given: `_staged` of a batch of one.
 
         With ``delayed=False`` the dead-time block is left at zero: enough for a probe, whose
         outputs (u and y at the start of a step) do not depend on it. With ``left`` the
         signals' values just before ``times`` (`vcl.signals.Signal.left`).
         """
-        lay = self._program().layout
-        S = np.zeros((*times.shape, lay.width)) if out is None else out
-        # Most signals of a running class hold still (a constant, a step long past): one
-        # number each, written into its column, instead of an array made and copied.
-        since = None if left or not times.size else float(times.min())
-
-        def value(sig: Signal) -> np.ndarray | float:
-            if since is not None and (v := sig.held(since)) is not None:
-                return v
-            return sig.left(times) if left else sig(times)
-
-        c = 0
-        for cv in self.structure.cvs:
-            S[..., c] = value(self.signals[f"setpoint:{cv}"])
-            c += 1
-        for m, mv in enumerate(self.plant.inputs):
-            if u_manual is not None:
-                S[..., c] = u_manual[m]
-            else:
-                S[..., c] = self.bias[mv.name] + value(self.signals[f"mv:{mv.name}"])
-            c += 1
-        for dv in self.plant.disturbances:
-            S[..., c] = value(self.signals[f"disturbance:{dv.name}"])
-            c += 1
-        if lay.delayed and delayed:
-            S[..., c : c + lay.nu] = self._delay.at(times - self.dead_time(), lay.nu,
-                                                   lambda: self.probe()[0])
-        return S
+        return _staged([self], times[None], [u_manual], left,
+                       None if out is None else out[None], delayed)[0]
 
     def _params(self) -> np.ndarray:
         # Every parameter change assigns a new params dict, so identity tells whether to rebuild.
@@ -1268,9 +1242,7 @@ def _chunks(sims: list[Simulation], n: int, counts: dict[str, int] | None = None
     # The times of `StepProgram.grid_times`, a row per session (the same arithmetic).
     grid_t = (m * k0[:, None] + np.arange(m * n + 1)) * dt / m
     holds = [s.u_hold if s._sampled_auto() else None for s in sims]
-    G = np.zeros((B, m * n + 1, lay.width))
-    for b, s in enumerate(sims):
-        s._stage_inputs(grid_t[b], holds[b], out=G[b])
+    G = _staged(sims, grid_t, holds)
     # One pass for both: a NaN or an infinity in a column shows in its min or its max.
     lo, hi = G.min(axis=1), G.max(axis=1)
     if not (np.isfinite(lo).all() and np.isfinite(hi).all()):  # whose, only when it fails
@@ -1280,15 +1252,16 @@ def _chunks(sims: list[Simulation], n: int, counts: dict[str, int] | None = None
     # Where a signal varies it may jump at a step's end: the last RK stage of that step
     # takes the value just before the jump (the next step's first, the value after).
     lefts: list[np.ndarray | None] = [None] * B
-    for b, s in enumerate(sims):
-        if results[b] is None and not all(sig.continuous for sig in s.signals.values()) \
-                and varying[b].any():
-            ends = grid_t[b, m::m]
-            left = s._stage_inputs(ends, holds[b], left=True)
-            if np.isfinite(left).all():
-                lefts[b] = left
+    jumpy = [b for b, s in enumerate(sims) if results[b] is None and varying[b].any()
+             and not all(sig.continuous for sig in s.signals.values())]
+    if jumpy:
+        ends = grid_t[jumpy, m::m]
+        L = _staged([sims[b] for b in jumpy], ends, [holds[b] for b in jumpy], left=True)
+        for j, b in enumerate(jumpy):
+            if np.isfinite(L[j]).all():
+                lefts[b] = L[j]
             else:
-                results[b] = _raised(s._bad_signal, left, ends)
+                results[b] = _raised(sims[b]._bad_signal, L[j], ends[j])
     live = [b for b in range(B) if results[b] is None]
     first = min(int(-k0[0]) % every, n)  # the record grid is counted from Clear
     sel = np.arange(first, n, every)
@@ -1331,6 +1304,46 @@ def _chunks(sims: list[Simulation], n: int, counts: dict[str, int] | None = None
             except HistoryFull as exc:
                 results[b] = exc
     return results  # type: ignore[return-value]
+
+
+def _staged(sims: Sequence[Simulation], times: np.ndarray, holds: Sequence[np.ndarray | None],
+            left: bool = False, out: np.ndarray | None = None, delayed: bool = True
+            ) -> np.ndarray:
+    """Stage inputs of simulations of one structure, each at its row of ``times`` (B, ...) ->
+    (B, ..., width), into ``out`` when given; with ``delayed=False`` the dead-time block is
+    left at zero (`Simulation._stage_inputs`).
+
+    A column's signals are evaluated for all the sessions in one call (`vcl.signals.evaluate`,
+    the same bits as one by one). ``holds[b]``: the MVs a sampled controller in Auto holds,
+    which then stand in the MV columns of session ``b``; None: its bias plus its MV signal.
+    """
+    s0 = sims[0]
+    lay = s0._program().layout
+    S = np.zeros((*times.shape, lay.width)) if out is None else out
+    c = 0
+    for cv in s0.structure.cvs:
+        S[..., c] = evaluate([s.signals[f"setpoint:{cv}"] for s in sims], times, left)
+        c += 1
+    held = [b for b, h in enumerate(holds) if h is not None]
+    free = [b for b, h in enumerate(holds) if h is None]
+    every = len(free) == len(sims)
+    for m, mv in enumerate(s0.plant.inputs):
+        for b in held:
+            S[b, ..., c] = holds[b][m]  # type: ignore[index]
+        if free:
+            name = mv.name
+            bias = np.reshape([sims[b].bias[name] for b in free], (-1,) + (1,) * (times.ndim - 1))
+            S[(slice(None) if every else free), ..., c] = bias + evaluate(
+                [sims[b].signals[f"mv:{name}"] for b in free], times if every else times[free],
+                left)
+        c += 1
+    for dv in s0.plant.disturbances:
+        S[..., c] = evaluate([s.signals[f"disturbance:{dv.name}"] for s in sims], times, left)
+        c += 1
+    if lay.delayed and delayed:
+        for b, s in enumerate(sims):
+            S[b, ..., c:] = s._delay.at(times[b] - s.dead_time(), lay.nu, lambda s=s: s.probe()[0])
+    return S
 
 
 def _stacked(arrays: list[np.ndarray]) -> np.ndarray:

@@ -20,12 +20,13 @@ sawtooth     ``offset + amplitude * phase`` (rises over each period, then drops)
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, replace
 from typing import Literal
 
 import numpy as np
 
-__all__ = ["Signal", "SignalKind", "parse_signal", "KINDS"]
+__all__ = ["Signal", "SignalKind", "parse_signal", "evaluate", "KINDS"]
 
 SignalKind = Literal["constant", "step", "ramp", "sine", "square", "pulse", "sawtooth"]
 KINDS: tuple[str, ...] = ("constant", "step", "ramp", "sine", "square", "pulse", "sawtooth")
@@ -58,38 +59,7 @@ class Signal:
 
     def __call__(self, t: np.ndarray | float) -> np.ndarray:
         t = np.asarray(t, dtype=float)
-        # Most signals of a running class are constant, or a step long past: one fill each
-        # (the engine evaluates every signal of every session each period).
-        if self.kind == "constant":
-            return np.full_like(t, self.offset)
-        if self.kind == "step" and t.size and t.min() - self.start >= 0.0:
-            return np.full_like(t, self.offset + self.amplitude)
-        s = t - self.start
-        # Times are whole multiples of dt / 2 computed in floating point (0.1 * 3 is
-        # 0.30000000000000004, 0.7 / 2 * 2 may fall short): a tolerance far below any step keeps
-        # a step "at 0.5" acting at 0.5, not at the next RK stage.
-        on = s >= -1e-9 * max(1.0, abs(self.start))
-        k, a, o = self.kind, self.amplitude, self.offset
-        if k == "step":
-            shape = np.ones_like(t)
-        elif k == "ramp":
-            shape = s
-        elif k == "sine":
-            shape = np.sin(2.0 * np.pi * s / self.period)
-        else:
-            phase = np.mod(s / self.period, 1.0)
-            if k == "square":
-                shape = np.where(phase < self.duty, 1.0, -1.0)
-            elif k == "pulse":
-                shape = np.where(phase < self.duty, 1.0, 0.0)
-            else:  # sawtooth
-                shape = phase
-        # An overflow (a ramp of 1e308/s) gives inf, which the engine reports by the signal's
-        # name; numpy's warning would only repeat it in the server log.
-        with np.errstate(over="ignore", invalid="ignore"):
-            if on.all():  # started before every instant asked (a running class, nearly always)
-                return o + a * shape
-            return np.where(on, o + a * shape, o)
+        return evaluate([self], t[None])[0]
 
     def held(self, since: float) -> float | None:
         """The value from ``since`` on when it no longer changes (a constant, a step already
@@ -109,25 +79,8 @@ class Signal:
         """The value just before ``t`` (the left limit): differs from ``self(t)`` only where the
         shape jumps at ``t``. An RK step that ends at a jump must see the value before it in
         its last stage, and the next step the value after it in its first."""
-        if self.continuous:
-            return self(t)
         t = np.asarray(t, dtype=float)
-        s = t - self.start
-        on = s > 1e-9 * max(1.0, abs(self.start))
-        a, o = self.amplitude, self.offset
-        if self.kind == "step":
-            shape = np.ones_like(t)
-        else:
-            phase = np.mod(s / self.period, 1.0)
-            phase = np.where(phase < 1e-9, 1.0, phase)  # just before a period starts
-            if self.kind == "square":
-                shape = np.where(phase <= self.duty, 1.0, -1.0)
-            elif self.kind == "pulse":
-                shape = np.where(phase <= self.duty, 1.0, 0.0)
-            else:  # sawtooth
-                shape = phase
-        with np.errstate(over="ignore", invalid="ignore"):
-            return np.where(on, o + a * shape, o)
+        return evaluate([self], t[None], left=True)[0]
 
     def with_(self, **changes: float | str) -> Signal:
         return replace(self, **changes)  # type: ignore[arg-type]
@@ -141,6 +94,79 @@ class Signal:
             f"{k}={v:g}" for k, v in self.to_dict().items() if k != "kind"  # type: ignore[str-format]
         )
         return f"{self.kind}:{fields}"
+
+
+def evaluate(signals: Sequence[Signal], t: np.ndarray, left: bool = False) -> np.ndarray:
+    """``signals[b]`` at the times ``t[b]``, shape (B, ...) -> (B, ...); with ``left``, their left
+    limits (`Signal.left`).
+
+    The signals of one kind are computed in one expression over all their rows (the engine
+    evaluates every signal of every session of a batch each period), element for element the
+    arithmetic a signal alone does, since a signal alone is a batch of one: the same bits.
+    Most signals of a running class hold still (a constant, a step long past: `Signal.held`)
+    and are one number a row.
+    """
+    out = np.empty(t.shape)
+    rows = t.reshape(len(signals), -1)
+    since = rows.min(axis=1) if rows.shape[1] and not left else None
+    # A signal that never jumps is its own left limit.
+    kinds: dict[tuple[str, bool], list[int]] = {}
+    held_rows, held = [], []
+    for b, sig in enumerate(signals):
+        v = sig.held(float(since[b])) if since is not None else None
+        if v is None:
+            kinds.setdefault((sig.kind, left and not sig.continuous), []).append(b)
+        else:
+            held_rows.append(b)
+            held.append(v)
+    if held_rows:
+        out[held_rows] = np.reshape(held, (-1,) + (1,) * (t.ndim - 1))
+    for (kind, lim), idx in kinds.items():
+        group = [signals[b] for b in idx]
+        out[idx] = _values(kind, group, t[idx] if len(idx) < len(signals) else t, lim)
+    return out
+
+
+def _values(kind: str, group: list[Signal], t: np.ndarray, left: bool) -> np.ndarray:
+    """Signals of one ``kind``, a row of ``t`` each (see the module docstring's shapes)."""
+    def field(name: str) -> np.ndarray:
+        return np.reshape([getattr(g, name) for g in group], (-1,) + (1,) * (t.ndim - 1))
+
+    o, a = field("offset"), field("amplitude")
+    if kind == "constant":
+        return np.broadcast_to(o, t.shape)
+    start = field("start")
+    s = t - start
+    # Times are whole multiples of dt / 2 computed in floating point (0.1 * 3 is
+    # 0.30000000000000004, 0.7 / 2 * 2 may fall short): a tolerance far below any step keeps a
+    # step "at 0.5" acting at 0.5, not at the next RK stage. Just before it (the left limit),
+    # the signal has not started.
+    tol = 1e-9 * np.maximum(1.0, np.abs(start))
+    on = s > tol if left else s >= -tol
+    if kind == "step":
+        shape = np.ones_like(t)
+    elif kind == "ramp":
+        shape = s
+    elif kind == "sine":
+        shape = np.sin(2.0 * np.pi * s / field("period"))
+    else:
+        phase = np.mod(s / field("period"), 1.0)
+        duty = field("duty")
+        if left:
+            phase = np.where(phase < 1e-9, 1.0, phase)  # just before a period starts
+            high = phase <= duty
+        else:
+            high = phase < duty
+        if kind == "square":
+            shape = np.where(high, 1.0, -1.0)
+        elif kind == "pulse":
+            shape = np.where(high, 1.0, 0.0)
+        else:  # sawtooth
+            shape = phase
+    # An overflow (a ramp of 1e308/s) gives inf, which the engine reports by the signal's
+    # name; numpy's warning would only repeat it in the server log.
+    with np.errstate(over="ignore", invalid="ignore"):
+        return np.where(on, o + a * shape, o)
 
 
 def parse_signal(text: str) -> Signal:
