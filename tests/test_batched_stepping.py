@@ -27,11 +27,11 @@ SIGNALS = [
 ]
 
 
-def _session(i: int) -> Simulation:
+def _session(i: int, settings: EngineSettings | None = None) -> Simulation:
     plant = REG.plant("dc_motor")({"J": 0.01 * (1 + 0.1 * i), "R": 1.0 + 0.05 * i})
     sim = Simulation(plant, REG.controller("pid")({"Kc": 1.0 + 0.3 * i, "tau_i": 0.4 + 0.05 * i,
                                                     "tau_d": 0.01 * (i % 3)}),
-                     EngineSettings())
+                     settings or EngineSettings())
     sim.set_signal("setpoint:omega", SIGNALS[i % len(SIGNALS)])
     if i % 4 == 3:  # Manual, its MV driven by a signal of its own
         sim.set_signal("mv:V", SIGNALS[(i + 1) % len(SIGNALS)])

@@ -16,7 +16,7 @@ import pytest
 from tests.test_batched_stepping import _histories, _session
 from vcl import native
 from vcl.compile import NATIVE_FROM
-from vcl.engine import advance_together
+from vcl.engine import EngineSettings, advance_together
 
 
 @pytest.fixture
@@ -36,29 +36,30 @@ def _run(sims, ticks):
     return _histories(sims)
 
 
+#: A time step of this module's own: its compiled program is shared with no other test (dt is
+#: part of the compile cache's key), so its reference is surely CasADi's virtual machine.
+SETTINGS = EngineSettings(dt=7e-4)
+
+
+def _class() -> list:
+    return [_session(i, SETTINGS) for i in range(NATIVE_FROM + 5)]
+
+
 def test_a_class_on_native_code_records_the_virtual_machines_bits(built):
-    vm = _run([_session(i) for i in range(NATIVE_FROM + 5)], 30)
-    sims = [_session(i) for i in range(NATIVE_FROM + 5)]
-    prog = sims[0]._program()  # shared with the class above through the compile cache
-    pinned, mapped = dict(prog._pinned), dict(prog._mapped)
-    try:
-        # The first batch of a class asks for the build; it runs in the background.
-        _run(sims[:NATIVE_FROM], 1)
-        deadline = time.monotonic() + 120
-        while not any(e.fn.class_name() == "External" for e in prog._pinned.values()):
-            assert time.monotonic() < deadline, "the native build never arrived"
-            time.sleep(0.2)
-        assert list(built.glob("native/*.so"))
-        again = _run([_session(i) for i in range(NATIVE_FROM + 5)], 30)
-        for a, b in zip(vm, again, strict=True):
-            assert np.array_equal(a, b, equal_nan=True)
-    finally:  # the next tests' shared program: as it was
-        with prog._lock:
-            prog._pinned.clear()
-            prog._pinned.update(pinned)
-            prog._mapped.clear()
-            prog._mapped.update(mapped)
-            prog._native.clear()
+    native.configure(False)
+    vm = _run(_class(), 30)
+    prog = _class()[0]._program()
+    assert all(e.fn.class_name() != "External" for e in prog._pinned.values())
+    native.configure(True, built)
+    # The first batch of a class asks for the build; it runs in the background.
+    _run(_class()[:NATIVE_FROM], 1)
+    deadline = time.monotonic() + 120
+    while not any(e.fn.class_name() == "External" for e in prog._pinned.values()):
+        assert time.monotonic() < deadline, "the native build never arrived"
+        time.sleep(0.2)
+    assert list(built.glob("native/*.so"))
+    for a, b in zip(vm, _run(_class(), 30), strict=True):
+        assert np.array_equal(a, b, equal_nan=True)
 
 
 def test_a_build_that_gives_other_bits_is_not_used(built):

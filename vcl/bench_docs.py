@@ -181,6 +181,15 @@ def _engine(d: dict[str, Any]) -> str:
              (same if e["together_identical"] else "DIFFERENT numbers")
              + f"; {e['alone_us'] / e['together_us']:.1f} x less"),
         ]
+    if e.get("native_us"):  # runs kept before native code lack these
+        rows += [
+            ("the period's compiled function as native code (`vcl.native`)",
+             f"{e['native_us']:.0f} µs", f"{e['buffer_us'] / e['native_us']:.1f} x less"),
+            (f"{n} sessions, a whole period together on native code",
+             f"{e['native_together_us']:.0f} µs a session",
+             (same if e["native_identical"] else "DIFFERENT numbers")
+             + f"; {e['alone_us'] / e['native_together_us']:.1f} x less than alone"),
+        ]
     what = (f"`vcl bench --engine` (DC motor + PID in Auto, sine set point; CPU time, medians "
             f"of {e['repeats']}, compared figures timed in turn)")
     return _stamp(d, what) + "\n\n" + _table(("figure", "CPU", "note"), rows)

@@ -11,7 +11,9 @@ On DC motor + PID in Auto following a sine set point, a period of 50 steps of 1 
   of CasADi's ``map`` over all of them, per session (batched stepping's premise);
 * a whole period of that class, each session advanced by itself against all of them together
   (`vcl.engine.advance_together`, what the server does at real time), per session; the two
-  must record the same numbers to the last bit.
+  must record the same numbers to the last bit;
+* the period's function built as native code (`vcl.native`, what the server does for a
+  structure a class shares), alone and for the class together; again the same bits.
 
 Each figure is CPU time of this process (the period's also wall clock), the median of several
 repeats, the figures compared timed in turn within each repeat: a ratio holds on a loaded
@@ -23,12 +25,13 @@ from __future__ import annotations
 import statistics
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
+from . import native
 from .compile import Evaluation
 from .engine import Simulation, advance_together
 from .signals import Signal
@@ -54,6 +57,9 @@ class EngineFigures:
     alone_us: float = 0.0  # a whole period of each session by itself, per session
     together_us: float = 0.0  # the same period of all of them together, per session
     together_identical: bool = False  # both recorded the same numbers, to the bit
+    native_us: float = 0.0  # the period's function as native code, through its buffer
+    native_together_us: float = 0.0  # the class's period together, on native code
+    native_identical: bool = False  # native code gave the virtual machine's bits, everywhere
 
     @property
     def casadi_share(self) -> float:
@@ -143,11 +149,31 @@ def engine_bench(repeats: int = 7, calls: int = 500, sessions: int = 100,
         [lambda: [s.advance(steps) for s in alone],
          lambda: advance_together(batch, [steps] * sessions)], max(1, calls // sessions),
         repeats))
-    return EngineFigures(steps=steps, repeats=repeats, sessions=sessions, period_us=period,
-                         period_cpu_us=period_cpu, buffer_us=buffer_us, dm_us=dm_us,
-                         identical=identical, per_session_us=each, mapped_us=together,
-                         mapped_identical=mapped_identical, alone_us=alone_us,
-                         together_us=together_us, together_identical=identical_class)
+    figures = EngineFigures(steps=steps, repeats=repeats, sessions=sessions, period_us=period,
+                            period_cpu_us=period_cpu, buffer_us=buffer_us, dm_us=dm_us,
+                            identical=identical, per_session_us=each, mapped_us=together,
+                            mapped_identical=mapped_identical, alone_us=alone_us,
+                            together_us=together_us, together_identical=identical_class)
+    if not native.configure(True).enabled:
+        return figures
+    progress("the period's function as native code (a C compiler builds it) ...")
+    built = native.build(ev.fn)
+    if built is None:
+        return figures
+    fast = Evaluation(built)
+    prog = batch[0]._program()
+    for key in [k for k in prog._pinned if k[0] == steps]:
+        prog._build_native(key)  # what the server does in the background for a class
+    # Alone, a session's chunks take the variants for its constant rows: CasADi's machine.
+    alone, batch = _class(sessions), _class(sessions)
+    same = np.array_equal(fast([arg]), by_buffer) and all(np.array_equal(a, b) for a, b in zip(
+        [s.advance(steps) for s in alone], advance_together(batch, [steps] * sessions),
+        strict=True))
+    (native_us,) = _medians_us([lambda: fast([arg])], calls, repeats)
+    (native_together,) = _medians_us([lambda: advance_together(batch, [steps] * sessions)],
+                                     max(1, calls // sessions), repeats)
+    return replace(figures, native_us=native_us, native_together_us=native_together / sessions,
+                   native_identical=same)
 
 
 def _class(sessions: int) -> list[Simulation]:
@@ -181,4 +207,8 @@ def format_engine(f: EngineFigures) -> str:
         f"  {f.sessions} sessions, a period each alone:  {f.alone_us:8.1f} us a session",
         f"  {f.sessions} sessions, a period together:   {f.together_us:8.1f} us a session "
         f"({'bit-identical' if f.together_identical else 'DIFFERENT results'})",
+        *([f"  its compiled function, native code:  {f.native_us:8.1f} us",
+           f"  {f.sessions} sessions together, native:    {f.native_together_us:8.1f} us a session "
+           f"({'bit-identical' if f.native_identical else 'DIFFERENT results'})"]
+          if f.native_us else []),
     ])
