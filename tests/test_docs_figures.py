@@ -71,13 +71,19 @@ def test_what_architecture_md_says_of_the_engine_holds_in_its_kept_run():
 
 
 def test_what_figures_md_says_of_two_workers_holds_in_its_kept_runs():
-    """Two workers keep fewer sessions than one process here, at about twice the CPU per
-    session-second, and none of their runs reached 400 sessions at 20 frames a second."""
+    """Two workers keep 400 sessions at real time and 20 frames a second with a frame interval
+    p99 of at most 100 ms (issue 13's target); one process keeps 350 at 20 frames a second and
+    not 400; two workers' CPU per session-second is the higher."""
     one = json.loads((FIGURES / "capacity-1.json").read_text())
     two = json.loads((FIGURES / "capacity-2.json").read_text())
-    assert two["sessions_at_realtime"] < one["sessions_at_realtime"]
-    ratio = two["server_cpu_ms_per_session_second"] / one["server_cpu_ms_per_session_second"]
-    assert 1.5 < ratio < 2.5, ratio
-    assert not any(p["clients"] >= 400 and p["ok"] and p["fps"] >= 20 for p in two["ladder"])
+
+    def at_20(run: dict, n: int) -> bool:
+        return any(p["clients"] == n and p["ok"] and p["fps"] >= 19.95 for p in run["ladder"])
+
+    assert at_20(two, 400)
+    assert next(p for p in two["ladder"] if p["clients"] == 400)["gap_p99_ms"] <= 100
+    assert at_20(one, 350) and not at_20(one, 400)
+    assert (two["server_cpu_ms_per_session_second"]
+            > one["server_cpu_ms_per_session_second"])
     text = (DOCS / "figures.md").read_text(encoding="utf-8")
-    assert "Two workers keep fewer sessions than one process" in text
+    assert "Two workers meet the target here" in text

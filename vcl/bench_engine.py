@@ -15,7 +15,7 @@ On DC motor + PID in Auto following a sine set point, a period of 50 steps of 1 
 * the period's function built as native code (`vcl.native`, what the server does for a
   structure a class shares), alone and for the class together; again the same bits.
 
-Each figure is CPU time of this process (the period's also wall clock), the median of several
+Each figure is CPU time of the measuring thread (the period's also wall clock), the median of several
 repeats, the figures compared timed in turn within each repeat: a ratio holds on a loaded
 machine where the wall-clock figures do not.
 """
@@ -32,7 +32,7 @@ import casadi as ca
 import numpy as np
 
 from . import native
-from .compile import Evaluation
+from .compile import _BACKGROUND, Evaluation
 from .engine import Simulation, advance_together
 from .signals import Signal
 
@@ -72,14 +72,23 @@ class EngineFigures:
 
 def _medians_us(fns: list[Callable[[], object]], calls: int, repeats: int) -> list[float]:
     """CPU microseconds a call of each of ``fns``, medians of ``repeats``, the functions timed in
-    turn within each repeat (so that a change of the machine's load shows in all of them)."""
+    turn within each repeat (so that a change of the machine's load shows in all of them).
+
+    CPU time of the calling thread: the process's other threads (the engine's packer, which
+    the first call of each function may set to work and which is let finish first; a native
+    library's loader, the numerical libraries' spinning workers) would otherwise be counted
+    in it, which doubled the native code's figure.
+    """
+    for fn in fns:
+        fn()
+    _BACKGROUND.submit(lambda: None).result()  # one thread: done when the queue is
     runs: list[list[float]] = [[] for _ in fns]
     for _ in range(repeats):
         for fn, out in zip(fns, runs, strict=True):
-            t0 = time.process_time()
+            t0 = time.thread_time()
             for _ in range(calls):
                 fn()
-            out.append((time.process_time() - t0) / calls * 1e6)
+            out.append((time.thread_time() - t0) / calls * 1e6)
     return [statistics.median(r) for r in runs]
 
 
@@ -96,11 +105,11 @@ def engine_bench(repeats: int = 7, calls: int = 500, sessions: int = 100,
         sim.advance(steps)
     walls, cpus = [], []
     for _ in range(repeats):  # one pass for both clocks
-        w0, c0 = time.perf_counter(), time.process_time()
+        w0, c0 = time.perf_counter(), time.thread_time()
         for _ in range(calls):
             sim.advance(steps)
         walls.append((time.perf_counter() - w0) / calls * 1e6)
-        cpus.append((time.process_time() - c0) / calls * 1e6)
+        cpus.append((time.thread_time() - c0) / calls * 1e6)
     period, period_cpu = statistics.median(walls), statistics.median(cpus)
 
     # The function and argument of the period the engine calls: the one it called last.
