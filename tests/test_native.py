@@ -51,8 +51,9 @@ def test_a_class_on_native_code_records_the_virtual_machines_bits(built):
     prog = _class()[0]._program()
     assert all(e.fn.class_name() != "External" for e in prog._pinned.values())
     native.configure(True, built)
-    # The first batch of a class asks for the build; it runs in the background.
-    _run(_class()[:NATIVE_FROM], 1)
+    # The first batch of a class asks for the build (its 10 sessions in Auto: one structure);
+    # it runs in the background.
+    _run(_class(), 1)
     deadline = time.monotonic() + 120
     while not any(e.fn.class_name() == "External" for e in prog._pinned.values()):
         assert time.monotonic() < deadline, "the native build never arrived"

@@ -15,9 +15,9 @@ On DC motor + PID in Auto following a sine set point, a period of 50 steps of 1 
 * the period's function built as native code (`vcl.native`, what the server does for a
   structure a class shares), alone and for the class together; again the same bits.
 
-Each figure is CPU time of the measuring thread (the period's also wall clock), the median of several
-repeats, the figures compared timed in turn within each repeat: a ratio holds on a loaded
-machine where the wall-clock figures do not.
+Each figure is CPU time of the measuring thread (the period's also wall clock), the median of
+several repeats, the figures compared timed in turn within each repeat: a ratio holds on a
+loaded machine where the wall-clock figures do not.
 """
 
 from __future__ import annotations

@@ -338,7 +338,7 @@ class StepProgram:
                     or self.step.n_instructions() > EXPAND_MAX:
                 return  # a large step's C takes minutes to build (docs/architecture.md)
             self._native.add(key)
-        _BACKGROUND.submit(self._build_native, key)
+        _NATIVE.submit(self._build_native, key)
 
     def _build_native(self, key: tuple) -> None:
         fn = native.build(self._pinned[key].fn)
@@ -499,6 +499,11 @@ class StepProgram:
 #: Packs the variants `StepProgram._call` found missing, one at a time, off the event loop.
 _BACKGROUND = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vcl-pack",
                                  initializer=lower_priority)
+
+#: Builds native code (`StepProgram._go_native`), one library at a time: mostly the C compiler's
+#: time, in its own process, so it is not queued behind the packer's variants.
+_NATIVE = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vcl-native",
+                             initializer=lower_priority)
 
 _CACHE: OrderedDict[tuple, StepProgram] = OrderedDict()
 _CACHE_SIZE = 64

@@ -24,6 +24,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
+import re
 import shutil
 import subprocess
 import tempfile
@@ -79,19 +80,26 @@ def build(fn: ca.Function, probes: int = 4) -> ca.Function | None:
     cfg = _config
     if not cfg.enabled or cfg.compiler is None:
         return None
+    if fn.class_name() == "External":  # native already
+        return fn
     name = fn.name()
-    gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
-    gen.add(fn)
-    source = gen.dump()
-    digest = hashlib.sha256("\0".join([source, cfg.compiler, *FLAGS, ca.__version__])
-                            .encode()).hexdigest()[:32]
-    folder = cfg.cache / "native"
-    lib = folder / f"{name}-{digest}.so"
     try:
+        # A function that calls back into Python (a module's callback) has no C to generate.
+        gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+        gen.add(fn)
+        source = gen.dump()
+        digest = hashlib.sha256("\0".join([source, cfg.compiler, *FLAGS, ca.__version__])
+                                .encode()).hexdigest()[:32]
+        # The library's symbols are named after its digest: every structure's period is
+        # called "recorded50", and two libraries loaded into one process must not share a name.
+        symbol = f"vcl_{digest}"
+        source = re.sub(rf"\b{re.escape(name)}(?![0-9])", symbol, source)
+        folder = cfg.cache / "native"
+        lib = folder / f"{symbol}.so"
         if not lib.exists():
             folder.mkdir(parents=True, exist_ok=True)
             _compile(cfg.compiler, source, lib)
-        native = ca.external(name, str(lib))
+        native = ca.external(symbol, str(lib))
     except (OSError, RuntimeError, subprocess.SubprocessError) as exc:
         log.warning("native build of %s failed (%s): it stays in CasADi's virtual machine",
                     name, exc)
