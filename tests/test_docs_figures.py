@@ -68,6 +68,11 @@ def test_what_architecture_md_says_of_the_engine_holds_in_its_kept_run():
     assert e["alone_us"] / e["together_us"] > 1.5
     text = (DOCS / "architecture.md").read_text(encoding="utf-8")
     assert "vcl bench --engine" in text and "figures.md#one-period-in-the-engine" in text
+    # Native code: "some three times faster", "the same numbers to the last bit" (the user
+    # guide, deploy.md and architecture.md).
+    assert e["native_identical"] and 2.5 < e["buffer_us"] / e["native_us"] < 4.0
+    for doc in ("user-guide.md", "deploy.md"):
+        assert "three times faster" in (DOCS / doc).read_text(encoding="utf-8")
 
 
 def test_what_figures_md_says_of_two_workers_holds_in_its_kept_runs():
