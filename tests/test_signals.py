@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from vcl.signals import Signal, parse_signal
+from vcl.signals import KINDS, Signal, evaluate, parse_signal
 
 T = np.linspace(-1.0, 7.0, 1601)
 A, OFF, P, D, S = 1.5, -0.25, 2.0, 0.3, 0.5  # amplitude, offset, period, duty, start
@@ -42,6 +42,18 @@ def test_generator_matches_its_formula(kind):
     edges = (np.abs(phase - D) < 1e-9) | (np.abs(phase) < 1e-9) | (np.abs(phase - 1) < 1e-9)
     np.testing.assert_allclose(got[~edges], want[~edges], atol=1e-12)
     assert got.shape == T.shape
+
+
+@pytest.mark.parametrize("left", [False, True])
+def test_a_batch_of_signals_gives_each_signals_own_bits(left):
+    # The engine evaluates a batch's signals by kind, a row of times each; each row must be
+    # what that signal gives alone (`vcl replay` steps a session alone), to the last bit.
+    sigs = [Signal(k, amplitude=A * (1 + 0.1 * i), offset=OFF, period=P + 0.07 * i, duty=D,
+                   start=S + 0.3 * i) for i, k in enumerate(KINDS * 3)]
+    rows = np.stack([T + 0.01 * i for i in range(len(sigs))])
+    got = evaluate(sigs, rows, left=left)
+    for sig, t, row in zip(sigs, rows, got, strict=True):
+        assert np.array_equal(row, sig.left(t) if left else sig(t))
 
 
 def test_duty_sets_the_fraction_of_each_period_that_is_high():
