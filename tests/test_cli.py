@@ -215,3 +215,16 @@ def test_serve_prints_the_address_and_serves_the_page(tmp_path):
     finally:
         proc.terminate()
         proc.wait(timeout=20)
+
+
+def test_serve_workers_default_to_one_process_and_alone_to_one_per_core():
+    import os
+
+    from vcl.cli import build_parser
+
+    parser = build_parser()
+    assert parser.parse_args(["serve"]).workers == 1  # the quick start: nothing else needed
+    cores = os.cpu_count() or 1
+    assert parser.parse_args(["serve", "--workers", "--port", "8000"]).workers == cores
+    assert parser.parse_args(["serve", "--workers", "auto"]).workers == cores
+    assert parser.parse_args(["serve", "--workers", "3"]).workers == 3

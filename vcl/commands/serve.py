@@ -38,10 +38,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    "an example)")
     p.add_argument("--grace-period", type=float, default=None, metavar="SECONDS",
                    help="how long a closed tab's session is kept for a reload (default 60)")
-    p.add_argument("--workers", metavar="N", default="1", type=_workers,
-                   help="worker processes behind HAProxy on the one port (an integer, or "
-                   "'auto': one per core; default 1, no other service needed); see "
-                   "docs/deploy.md")
+    p.add_argument("--workers", metavar="N", nargs="?", default="1", const="auto",
+                   type=_workers,
+                   help="worker processes behind HAProxy on the one port (an integer; "
+                   "'auto', or the option alone: one per core); without it one process, "
+                   "no other service needed; see docs/deploy.md")
     p.add_argument("--redis", metavar="URL", default=None,
                    help="checkpoint every session in Redis (redis://HOST:PORT/DB), so that a "
                    "reload finds it on any worker or host (docs/deploy.md; default: VCL_REDIS, "
