@@ -9,10 +9,10 @@ runs in a background thread at low priority, and only for the structures a class
 them until the library is loaded.
 
 The generated C does the virtual machine's operations in its order, in IEEE double precision
-(no ``-ffast-math``, no contraction into fused multiply-adds: the compiler's default target has
-none), so the results are the same bits. That is checked, not assumed: a library whose outputs
-differ from the virtual machine's on any probe argument is not used, and the lab keeps the
-virtual machine for that function. `vcl replay` therefore reproduces a run whichever of the
+(no ``-ffast-math``, no contraction into fused multiply-adds: `FLAGS`), so the results are the
+same bits. That is checked, not assumed: a library whose outputs differ from the virtual
+machine's on any probe argument is not used, and the lab keeps the virtual machine for that
+function. `vcl replay` therefore reproduces a run whichever of the
 two computed it.
 
 Libraries are cached by the hash of their source, compiler and flags (``VCL_CACHE_DIR``,
@@ -39,8 +39,10 @@ __all__ = ["NativeConfig", "configure", "config", "build", "FLAGS"]
 log = logging.getLogger("vcl.native")
 
 #: Flags of every build: -O1 builds a DC motor period in a third of -O2's time and runs as
-#: fast (measured: 14.4 vs 14.7 us); no -ffast-math, which would change the results' bits.
-FLAGS = ("-O1", "-shared", "-fPIC", "-fno-fast-math")
+#: fast (measured: 14.4 vs 14.7 us); no -ffast-math and no contraction of a * b + c into a fused
+#: multiply-add (GCC's default where the target has one, as -march=native may give), either
+#: of which would change the results' bits.
+FLAGS = ("-O1", "-shared", "-fPIC", "-fno-fast-math", "-ffp-contract=off")
 
 #: Seconds a build may take before it is given up (the virtual machine then stays).
 TIMEOUT = 120.0
