@@ -86,9 +86,12 @@ def test_what_figures_md_says_of_two_workers_holds_in_its_kept_runs():
         return any(p["clients"] == n and p["ok"] and p["fps"] >= 19.95 for p in run["ladder"])
 
     assert at_20(two, 400)
-    assert next(p for p in two["ladder"] if p["clients"] == 400)["gap_p99_ms"] <= 100
+    gap = next(p for p in two["ladder"] if p["clients"] == 400)["gap_p99_ms"]
+    assert gap <= 100
     assert at_20(one, 350) and not at_20(one, 400)
+    full = next(p for p in one["ladder"] if p["clients"] == 400)
+    text = (DOCS / "figures.md").read_text(encoding="utf-8")
+    assert f"p99 {gap:.0f} ms" in text and f"down to {full['fps']:.1f} a second" in text
     assert (two["server_cpu_ms_per_session_second"]
             > one["server_cpu_ms_per_session_second"])
-    text = (DOCS / "figures.md").read_text(encoding="utf-8")
     assert "Two workers meet the target here" in text

@@ -32,7 +32,7 @@ import casadi as ca
 import numpy as np
 
 from . import native
-from .compile import _BACKGROUND, Evaluation
+from .compile import _BACKGROUND, _NATIVE, Evaluation
 from .engine import Simulation, advance_together
 from .signals import Signal
 
@@ -81,7 +81,7 @@ def _medians_us(fns: list[Callable[[], object]], calls: int, repeats: int) -> li
     """
     for fn in fns:
         fn()
-    _BACKGROUND.submit(lambda: None).result()  # one thread: done when the queue is
+    _settle()
     runs: list[list[float]] = [[] for _ in fns]
     for _ in range(repeats):
         for fn, out in zip(fns, runs, strict=True):
@@ -150,10 +150,7 @@ def engine_bench(repeats: int = 7, calls: int = 500, sessions: int = 100,
         [lambda: [ev([c]) for c in columns], lambda: mapped(flat)], rounds, repeats))
 
     progress(f"{sessions} sessions, a whole period each by itself or all together ...")
-    alone, batch = _class(sessions), _class(sessions)
-    identical_class = all(np.array_equal(a, b) for a, b in zip(
-        [s.advance(steps) for s in alone], advance_together(batch, [steps] * sessions),
-        strict=True))
+    alone, batch, identical_class = _two_classes(sessions, steps)
     alone_us, together_us = (us / sessions for us in _medians_us(
         [lambda: [s.advance(steps) for s in alone],
          lambda: advance_together(batch, [steps] * sessions)], max(1, calls // sessions),
@@ -172,17 +169,33 @@ def engine_bench(repeats: int = 7, calls: int = 500, sessions: int = 100,
     fast = Evaluation(built)
     prog = batch[0]._program()
     for key in [k for k in prog._pinned if k[0] == steps]:
-        prog._build_native(key)  # what the server does in the background for a class
+        prog._go_native(key)  # what a class's batch asks for in the server
+    _settle()
     # Alone, a session's chunks take the variants for its constant rows: CasADi's machine.
-    alone, batch = _class(sessions), _class(sessions)
-    same = np.array_equal(fast([arg]), by_buffer) and all(np.array_equal(a, b) for a, b in zip(
-        [s.advance(steps) for s in alone], advance_together(batch, [steps] * sessions),
-        strict=True))
+    alone, batch, same_class = _two_classes(sessions, steps)
+    same = same_class and np.array_equal(fast([arg]), by_buffer)
     (native_us,) = _medians_us([lambda: fast([arg])], calls, repeats)
     (native_together,) = _medians_us([lambda: advance_together(batch, [steps] * sessions)],
                                      max(1, calls // sessions), repeats)
     return replace(figures, native_us=native_us, native_together_us=native_together / sessions,
                    native_identical=same)
+
+
+def _settle() -> None:
+    """Wait until the engine's background threads (the packer, the native builder: one thread
+    each) have done what was asked of them so far."""
+    for pool in (_BACKGROUND, _NATIVE):
+        pool.submit(lambda: None).result()
+
+
+def _two_classes(sessions: int, steps: int) -> tuple[list[Simulation], list[Simulation], bool]:
+    """Two equal classes (`_class`), the first stepped a period each by itself and the second
+    together, and whether both recorded the same numbers to the last bit."""
+    alone, batch = _class(sessions), _class(sessions)
+    same = all(np.array_equal(a, b) for a, b in zip(
+        [s.advance(steps) for s in alone], advance_together(batch, [steps] * sessions),
+        strict=True))
+    return alone, batch, same
 
 
 def _class(sessions: int) -> list[Simulation]:

@@ -460,21 +460,7 @@ class Simulation:
     def _nxc(controller: Controller) -> int:
         return 0 if controller.sampled else controller.nx
 
-    # ------------------------------------------------------------------ signals at instants
-    def _stage_inputs(
-        self, times: np.ndarray, u_manual: np.ndarray | None, delayed: bool = True,
-        left: bool = False, out: np.ndarray | None = None,
-    ) -> np.ndarray:
-        """Stage inputs of the compiled step at ``times`` (..., ) -> (..., width), into ``out``
-        when given: `_staged` of a batch of one.
-
-        With ``delayed=False`` the dead-time block is left at zero: enough for a probe, whose
-        outputs (u and y at the start of a step) do not depend on it. With ``left`` the
-        signals' values just before ``times`` (`vcl.signals.Signal.left`).
-        """
-        return _staged([self], times[None], [u_manual], left,
-                       None if out is None else out[None], delayed)[0]
-
+    # ------------------------------------------------------------ inputs of the compiled step
     def _params(self) -> np.ndarray:
         # Every parameter change assigns a new params dict, so identity tells whether to rebuild.
         key = (self.plant.params, self.controller.params)
@@ -492,7 +478,8 @@ class Simulation:
         prog = self._program()
         times = np.full((1, self._settings.table.stages), self.t)
         u_manual = self.u_hold if self._sampled_auto() else None
-        S = self._stage_inputs(times, u_manual, delayed=False)
+        # The dead-time block stays at zero: u and y at a step's start do not depend on it.
+        S = _staged([self], times[None], [u_manual], delayed=False)[0]
         z = self._z()
         _, rec = prog.step(z, self.t, S.reshape(-1), prog.step_params(z, self._params(), 0.0),
                            self._bias_vector())
@@ -1307,11 +1294,11 @@ def _chunks(sims: list[Simulation], n: int, counts: dict[str, int] | None = None
 
 
 def _staged(sims: Sequence[Simulation], times: np.ndarray, holds: Sequence[np.ndarray | None],
-            left: bool = False, out: np.ndarray | None = None, delayed: bool = True
-            ) -> np.ndarray:
-    """Stage inputs of simulations of one structure, each at its row of ``times`` (B, ...) ->
-    (B, ..., width), into ``out`` when given; with ``delayed=False`` the dead-time block is
-    left at zero (`Simulation._stage_inputs`).
+            left: bool = False, delayed: bool = True) -> np.ndarray:
+    """Stage inputs of the compiled step for simulations of one structure, each at its row of
+    ``times`` (B, ...) -> (B, ..., width); with ``left`` the signals' values just before
+    ``times`` (`vcl.signals.Signal.left`); with ``delayed=False`` the dead-time block left at
+    zero (a probe's). A session alone is a batch of one.
 
     A column's signals are evaluated for all the sessions in one call (`vcl.signals.evaluate`,
     the same bits as one by one). ``holds[b]``: the MVs a sampled controller in Auto holds,
@@ -1319,7 +1306,7 @@ def _staged(sims: Sequence[Simulation], times: np.ndarray, holds: Sequence[np.nd
     """
     s0 = sims[0]
     lay = s0._program().layout
-    S = np.zeros((*times.shape, lay.width)) if out is None else out
+    S = np.zeros((*times.shape, lay.width))
     c = 0
     for cv in s0.structure.cvs:
         S[..., c] = evaluate([s.signals[f"setpoint:{cv}"] for s in sims], times, left)
